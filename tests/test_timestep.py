@@ -12,8 +12,14 @@ def test_stable_dt_limits():
     g_limit = 0.03 * np.sqrt(0.01 / 9.81)
     assert m.stable_dt(0.0) == pytest.approx(g_limit)
     assert m.stable_dt(10.0) == pytest.approx(0.2 * 0.01 / 10.0)
-    viscous = MPSModel(dim=2, spacing=0.01, kinematic_viscosity=1.0)
+    viscous = MPSModel(dim=2, spacing=0.01, kinematic_viscosity=1.0, viscous_scheme="explicit")
     assert viscous.stable_dt(0.0) == pytest.approx(0.1 * 0.01**2 / 1.0)
+    # eta' = 2000 Pa s (a Bingham plug) with rho = 1000: nu' = 2 m^2/s
+    assert viscous.stable_dt(0.0, 2000.0) == pytest.approx(0.1 * 0.01**2 / 2.0)
+    # "auto" and "implicit" leave dt to the Courant and gravity limits
+    for scheme in ("auto", "implicit"):
+        m = MPSModel(dim=2, spacing=0.01, kinematic_viscosity=1.0, viscous_scheme=scheme)
+        assert m.stable_dt(0.0, 2000.0) == pytest.approx(g_limit)
     capped = MPSModel(dim=2, spacing=2.0, max_dt=0.01)
     assert capped.stable_dt(0.0) == 0.01
 

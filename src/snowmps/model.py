@@ -12,6 +12,8 @@ import numpy as np
 
 from .operators import LatticeConstants, lattice_constants
 from .physics.pressure import GRADIENTS, SOURCE_TERMS
+from .physics.rheology import Rheology
+from .physics.viscosity import PAIR_MEANS, VISCOUS_SCHEMES
 from .solvers.linear import SOLVERS
 
 
@@ -20,7 +22,13 @@ class MPSModel:
     dim: int
     spacing: float  # l0, m
     density: float = 1000.0  # rho, kg/m^3
-    kinematic_viscosity: float = 1.0e-6  # nu, m^2/s
+    kinematic_viscosity: float = 1.0e-6  # nu, m^2/s; rho nu is eta (plastic viscosity)
+    rheology: Rheology = field(default_factory=Rheology)  # eta' of Eq. 22 (physics/rheology)
+    # explicit, implicit, or auto: explicit while dt <= D l0^2 / nu'_max, else implicit
+    viscous_scheme: str = "auto"
+    viscosity_mean: str = "arithmetic"  # pair viscosity eta_ij (physics/viscosity.py)
+    viscous_solver: str = "amg-cg"
+    viscous_rtol: float = 1e-8
     gravity: tuple = (0.0, 0.0, -9.81)  # m/s^2
     radius_density: float = 2.1  # r_e for Eq. 7 and Eq. 4, in units of l0
     radius_laplacian: float = 3.1  # r_e for Eq. 5, in units of l0
@@ -47,6 +55,8 @@ class MPSModel:
     solver_maxiter: int = 2000
     skin: float = 0.3  # Verlet skin of the neighbour list, in units of l0
     resort_interval: int = 20  # reorder particles by cell every this many list builds
+    periodic_lo: tuple = (0.0, 0.0, 0.0)  # m, lower end of each periodic axis
+    periodic_length: tuple = (0.0, 0.0, 0.0)  # m, box length per axis; 0 = not periodic
     lattice_density: LatticeConstants = field(init=False)
     lattice_laplacian: LatticeConstants = field(init=False)
 
@@ -60,8 +70,20 @@ class MPSModel:
         if self.pressure_gradient not in GRADIENTS:
             raise ValueError(f"pressure_gradient must be one of {GRADIENTS}, "
                              f"got {self.pressure_gradient!r}")
-        if self.solver not in SOLVERS:
-            raise ValueError(f"solver must be one of {SOLVERS}, got {self.solver!r}")
+        if not isinstance(self.rheology, Rheology):
+            raise ValueError(f"rheology must be a Rheology, got {type(self.rheology).__name__}")
+        if self.viscous_scheme not in VISCOUS_SCHEMES:
+            raise ValueError(f"viscous_scheme must be one of {VISCOUS_SCHEMES}, "
+                             f"got {self.viscous_scheme!r}")
+        if self.viscosity_mean not in PAIR_MEANS:
+            raise ValueError(f"viscosity_mean must be one of {PAIR_MEANS}, "
+                             f"got {self.viscosity_mean!r}")
+        for name in ("solver", "viscous_solver"):
+            if getattr(self, name) not in SOLVERS:
+                raise ValueError(f"{name} must be one of {SOLVERS}, got {getattr(self, name)!r}")
+        if not self.kinematic_viscosity >= 0.0:
+            raise ValueError(f"kinematic_viscosity must be >= 0 m^2/s, "
+                             f"got {self.kinematic_viscosity}")
         if self.dynamic_stabilisation < 0.0 or not 0.0 < self.ds_relaxation <= 1.0:
             raise ValueError("dynamic_stabilisation must be >= 0 l0 and ds_relaxation in (0, 1], "
                              f"got {self.dynamic_stabilisation}, {self.ds_relaxation}")
@@ -83,6 +105,16 @@ class MPSModel:
         return self.radius_laplacian * self.spacing
 
     @property
+    def dynamic_viscosity(self) -> float:
+        """eta = rho nu (Pa s): the Newtonian or plastic viscosity of Eqs. 20-22."""
+        return self.density * self.kinematic_viscosity
+
+    @property
+    def period(self) -> np.ndarray:
+        """Box length per periodic axis (m); 0 = not periodic."""
+        return np.array(self.periodic_length, dtype=np.float64)
+
+    @property
     def particle_volume(self) -> float:
         """l0^d: m^3 in 3D, m^2 (per metre of width) in 2D."""
         return self.spacing**self.dim
@@ -95,7 +127,7 @@ class MPSModel:
     def gravity_vector(self) -> np.ndarray:
         return np.array(self.gravity)
 
-    def stable_dt(self, max_speed: float) -> float:
+    def stable_dt(self, max_speed: float, max_viscosity: float | None = None) -> float:
         """Largest dt allowed by the Courant, gravity and viscous limits and max_dt.
 
         * Courant: a particle travels at most C l0 in a step, |u|max dt <= C l0 (C = courant).
@@ -105,7 +137,10 @@ class MPSModel:
           (up to max_dt) gives pressure oscillations of 70 % of rho g H (docs/numerics.md).
           Only the body force counts: pressure, collision and stabilisation accelerations
           scale with 1/dt themselves, and a limit built on them drives dt towards zero.
-        * Viscous, while viscosity is explicit: dt <= D l0^2 / nu.
+        * Viscous, only with ``viscous_scheme="explicit"``: dt <= D l0^2 / nu'_max, with
+          nu'_max = ``max_viscosity / rho`` (default: the Newtonian nu). With "auto" the step
+          switches to the implicit solve whenever dt exceeds that limit, so it does not cap
+          dt; "implicit" never does.
         """
         dt = self.max_dt
         if max_speed > 0:
@@ -113,12 +148,15 @@ class MPSModel:
         g = float(np.linalg.norm(self.gravity))
         if g > 0:
             dt = min(dt, self.gravity_courant * np.sqrt(self.spacing / g))
-        if self.kinematic_viscosity > 0:
-            dt = min(dt, self.diffusion_number * self.spacing**2 / self.kinematic_viscosity)
+        if self.viscous_scheme == "explicit":
+            eta = self.dynamic_viscosity if max_viscosity is None else max_viscosity
+            if eta > 0:
+                dt = min(dt, self.diffusion_number * self.spacing**2 * self.density / eta)
         return float(dt)
 
     def as_dict(self) -> dict:
         d = asdict(self)
+        d["rheology"] = asdict(self.rheology)
         d["lattice_density"] = asdict(self.lattice_density)
         d["lattice_laplacian"] = asdict(self.lattice_laplacian)
         return d

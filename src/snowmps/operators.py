@@ -21,6 +21,22 @@ def weight(r, re):
     return re / r - 1.0
 
 
+@nb.njit(inline="always")
+def wrap(d, length):
+    """Minimum image of one displacement component in a periodic box of ``length`` (0: none)."""
+    if length > 0.0:
+        return d - length * np.floor(d / length + 0.5)
+    return d
+
+
+@nb.njit(inline="always")
+def displacement(position, i, j, period):
+    """r_j - r_i with the minimum image on every periodic axis (``period[a] > 0``)."""
+    return (wrap(position[j, 0] - position[i, 0], period[0]),
+            wrap(position[j, 1] - position[i, 1], period[1]),
+            wrap(position[j, 2] - position[i, 2], period[2]))
+
+
 @dataclass(frozen=True)
 class LatticeConstants:
     """n0 (Eq. 7), lambda (Eq. 6) and the neighbour count N0 of a perfect lattice."""

@@ -110,7 +110,10 @@ class Simulation:
                     max_speed_m_s=max_speed(self.state), front_m=self.front(),
                     free_surface=info.free_surface, collisions=info.collisions,
                     solve_iterations=info.solve.iterations,
-                    solve_residual=float(info.solve.residual), wall_seconds=wall)
+                    solve_residual=float(info.solve.residual),
+                    viscous_iterations=info.viscous.iterations if info.viscous else 0,
+                    max_viscosity_Pa_s=float(self.state.viscosity.max(initial=0.0)),
+                    wall_seconds=wall)
 
     def _check_finite(self, info) -> None:
         bad = []
@@ -135,7 +138,9 @@ class Simulation:
         bar = self._progress_bar()
         try:
             while self.time < self.end_time - 1e-12:
-                dt = _step_to_end(self.model.stable_dt(max_speed(self.state)),
+                eta_max = max(float(self.state.viscosity.max(initial=0.0)),
+                              self.model.dynamic_viscosity)
+                dt = _step_to_end(self.model.stable_dt(max_speed(self.state), eta_max),
                                   self.end_time - self.time)
                 t_step = time.perf_counter()
                 info = step(self.state, self.model, self.work, dt)

@@ -29,6 +29,8 @@ class Kind(IntEnum):
 
 
 KIND_NAMES = {k: k.name.lower() for k in Kind}
+PER_PARTICLE_SCALARS = ("pressure", "number_density", "particle_id", "free_surface",
+                        "shear_rate", "viscosity")
 
 
 @dataclass
@@ -46,15 +48,21 @@ class ParticleState:
     kind: np.ndarray  # (N,) int8, values of Kind
     particle_id: np.ndarray  # (N,) int64
     free_surface: np.ndarray = field(default=None)  # (N,) bool, Eq. 19 (+ neighbour count)
+    shear_rate: np.ndarray = field(default=None)  # (N,) 1/s, sqrt(2 D:D) of the last step
+    viscosity: np.ndarray = field(default=None)  # (N,) Pa s, eta' of Eq. 22 of the last step
 
     def __post_init__(self) -> None:
         n = len(self.kind)
         if self.free_surface is None:
             self.free_surface = np.zeros(n, dtype=np.bool_)
+        if self.shear_rate is None:
+            self.shear_rate = np.zeros(n)
+        if self.viscosity is None:
+            self.viscosity = np.zeros(n)
         for name in ("position", "velocity"):
             if getattr(self, name).shape != (n, 3):
                 raise ValueError(f"{name} must have shape ({n}, 3)")
-        for name in ("pressure", "number_density", "particle_id", "free_surface"):
+        for name in PER_PARTICLE_SCALARS:
             if getattr(self, name).shape != (n,):
                 raise ValueError(f"{name} must have shape ({n},)")
 
@@ -83,8 +91,7 @@ class ParticleState:
 
     def permute(self, order: np.ndarray) -> None:
         """Reorder every array by ``order`` (new row i = old row order[i])."""
-        for name in ("position", "velocity", "pressure", "number_density", "kind",
-                     "particle_id", "free_surface"):
+        for name in ("position", "velocity", "kind") + PER_PARTICLE_SCALARS:
             setattr(self, name, np.ascontiguousarray(getattr(self, name)[order]))
 
     def copy(self) -> "ParticleState":

@@ -1,11 +1,13 @@
 """One semi-implicit MPS step (Saito et al. 2012, Eqs. 8-18), as a visible list of stages.
 
     1. neighbours   keep the Verlet list valid (rebuild, now and then reorder by cell)
-    2. explicit     u* = u + (nu lap u + g) dt (Eq. 10); r* = r + u* dt (Eq. 11); collisions
-    3. density      n* (Eq. 7) and the free surface (Eq. 19 + neighbour count)
-    4. assembly     PPE source and matrix (Eq. 18, Eq. 5), Dirichlet p = 0 on the surface
-    5. solve        preconditioned CG (warm start from the previous pressure)
-    6. correction   u' = -dt/rho grad p (Eq. 15, Eq. 4) [+ dynamic stabilisation, Tsuruta et al.
+    2. rheology     shear rate (Eq. 4 on u) and effective viscosity eta' (Eq. 22) at u^m
+    3. viscous      u* = u + (div(eta' grad u)/rho + g) dt (Eq. 10), explicit or implicit
+                    (backward Euler, CG); r* = r + u* dt (Eq. 11); collisions
+    4. density      n* (Eq. 7) and the free surface (Eq. 19 + neighbour count)
+    5. assembly     PPE source and matrix (Eq. 18, Eq. 5), Dirichlet p = 0 on the surface
+    6. solve        preconditioned CG (warm start from the previous pressure)
+    7. correction   u' = -dt/rho grad p (Eq. 15, Eq. 4) [+ dynamic stabilisation, Tsuruta et al.
                     2013]; u = u* + u'; r = r* + u' dt (Eqs. 13-14)
 """
 
@@ -23,11 +25,14 @@ from .physics.collision import collide
 from .physics.pressure import (assemble_ppe, dynamic_stabilisation, pressure_gradient,
                                source_term)
 from .physics.surface import detect_free_surface
-from .physics.viscosity import advance_positions, predict_velocity
+from .physics.rheology import shear_rate
+from .physics.viscosity import (advance_positions, assemble_viscous, explicit_limit,
+                                predict_velocity)
 from .solvers.linear import PressureSolver, SolveInfo
 from .state import Kind, ParticleState
 
-STAGES = ("neighbors", "explicit", "density", "assembly", "setup", "solve", "correction")
+STAGES = ("neighbors", "rheology", "explicit", "viscous_solve", "density", "assembly", "setup",
+          "solve", "correction")
 
 
 @dataclass
@@ -36,6 +41,7 @@ class StepInfo:
     solve: SolveInfo
     collisions: int
     free_surface: int
+    viscous: SolveInfo | None = None  # the implicit viscous solve (None: explicit)
     seconds: dict = field(default_factory=dict)
 
 
@@ -45,6 +51,8 @@ class Workspace:
     def __init__(self, model: MPSModel):
         self.model = model
         self.solver = PressureSolver(model.solver, model.solver_rtol, model.solver_maxiter)
+        self.viscous_solver = PressureSolver(model.viscous_solver, model.viscous_rtol,
+                                             model.solver_maxiter)
         self.neighbors: NeighborList | None = None
         self.builds = 0
 
@@ -66,6 +74,7 @@ class Workspace:
         if reorder:
             state.permute(cell_order(state.position, max(m.re_density, m.re_laplacian)))
             self.solver.invalidate()
+            self.viscous_solver.invalidate()
         self._build(state, state.position, same_order=not reorder)
 
     def refresh(self, state: ParticleState, position: np.ndarray) -> None:
@@ -93,11 +102,22 @@ def step(state: ParticleState, model: MPSModel, work: Workspace, dt: float) -> S
     has_pressure = moving | (kind == Kind.INNER_WALL) | (kind == Kind.ERODIBLE)
     everyone = np.ones(state.size, dtype=np.bool_)
     nb = work.neighbors
+    period = model.period
     lap("neighbors")
 
-    u_star = predict_velocity(state.position, state.velocity, nb.indptr, nb.indices, moving,
-                              model.kinematic_viscosity, model.gravity_vector, dt,
-                              model.re_laplacian, ll.n0, ll.lam, d)
+    gdot, eta = effective_viscosity(state, model, nb, moving)
+    state.shear_rate, state.viscosity = gdot, eta
+    lap("rheology")
+    viscous = None
+    if _use_implicit(model, dt, eta, moving):
+        u_star, viscous = implicit_viscous_velocity(state, model, work, nb, moving, eta, dt)
+        seconds["viscous_solve"] += viscous.setup_seconds + viscous.solve_seconds
+        clock = time.perf_counter()
+    else:
+        u_star = predict_velocity(state.position, state.velocity, nb.indptr, nb.indices, moving,
+                                  eta, model.density, model.gravity_vector, dt,
+                                  model.re_laplacian, ll.n0, ll.lam, d,
+                                  model.viscosity_mean == "harmonic", period)
     r_star = advance_positions(state.position, u_star, moving, dt)
     lap("explicit")
     work.refresh(state, r_star)
@@ -148,4 +168,48 @@ def step(state: ParticleState, model: MPSModel, work: Workspace, dt: float) -> S
     state.number_density = n_star
     state.free_surface = dirichlet
     lap("correction")
-    return StepInfo(dt, info, collisions, int(dirichlet.sum()), seconds)
+    return StepInfo(dt, info, collisions, int(dirichlet.sum()), seconds=seconds, viscous=viscous)
+
+
+def effective_viscosity(state: ParticleState, model: MPSModel, nb: NeighborList,
+                        moving: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Shear rate (1/s) and eta' (Pa s) per particle at the start of the step (Eq. 22 with the
+    pressure of the previous step in tau0). Fixed particles get eta' = 0 (unused)."""
+    eta0 = model.dynamic_viscosity
+    if model.rheology.is_newtonian:
+        return np.zeros(state.size), np.where(moving, eta0, 0.0)
+    gdot = shear_rate(state.position, state.velocity, nb.indptr, nb.indices, moving,
+                      model.re_density, model.lattice_density.n0, model.dim, model.period)
+    eta = model.rheology.viscosity(gdot, state.pressure, eta0)
+    eta[~moving] = 0.0
+    return gdot, eta
+
+
+def _use_implicit(model: MPSModel, dt: float, eta: np.ndarray, moving: np.ndarray) -> bool:
+    if model.viscous_scheme != "auto":
+        return model.viscous_scheme == "implicit"
+    eta_max = float(eta.max()) if moving.any() else 0.0
+    return dt > explicit_limit(eta_max, model.density, model.spacing, model.diffusion_number)
+
+
+def implicit_viscous_velocity(state, model, work, nb, moving, eta, dt):
+    """Backward-Euler viscous step: one SPD system, solved for each velocity component with the
+    previous velocity as the first guess. Returns (u*, SolveInfo summed over components)."""
+    ll = model.lattice_laplacian
+    a, rhs, rows = assemble_viscous(state.position, state.velocity, nb.indptr, nb.indices,
+                                    moving, eta, rho=model.density,
+                                    gravity=model.gravity_vector, dt=dt,
+                                    re_lap=model.re_laplacian, n0_lap=ll.n0, lam=ll.lam,
+                                    dim=model.dim, harmonic=model.viscosity_mean == "harmonic",
+                                    period=model.period)
+    u_star = state.velocity.copy()
+    total = SolveInfo(0, 0.0, True, 0.0, 0.0, False)
+    components = (0, 2) if model.dim == 2 else (0, 1, 2)
+    for c in components:
+        x, info = work.viscous_solver.solve(a, rhs[:, c], state.velocity[rows, c])
+        u_star[rows, c] = x
+        total = SolveInfo(total.iterations + info.iterations, max(total.residual, info.residual),
+                          total.converged and info.converged,
+                          total.setup_seconds + info.setup_seconds,
+                          total.solve_seconds + info.solve_seconds, total.rebuilt or info.rebuilt)
+    return u_star, total

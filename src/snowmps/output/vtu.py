@@ -23,6 +23,8 @@ def write_vtu(path: Path, state: ParticleState) -> None:
         "kind": state.kind.astype(np.int32),
         "particle_id": state.particle_id,
         "free_surface": state.free_surface.astype(np.int8),
+        "shear_rate": state.shear_rate,
+        "viscosity": state.viscosity,
     }
     mesh = meshio.Mesh(state.position, cells, point_data=point_data)
     with atomic_path(path) as tmp:

@@ -1,0 +1,166 @@
+"""Snow rheology: the effective viscosity eta' of Saito et al. (2012), Eqs. 20-22 and Fig. 4.
+
+Named models (``Rheology.name``):
+
+``newtonian``
+    eta' = eta (water; the engine's validation cases).
+``bingham``
+    The "Bingham-only" model of the paper: the regularised Bingham law of Eq. 22's first
+    branch, eta' = eta + tau0 (1 - exp(-m gdot)) / gdot, for every shear rate gdot. The
+    stress eta' gdot tends to eta gdot + tau0 (Eq. 20) once m gdot >> 1, and eta' stays
+    finite, eta + m tau0, at gdot = 0 (Papanastasiou 1987 regularisation).
+``bingham_dilatant``
+    Eq. 22: the regularised Bingham law up to the switching shear rate gdot0, and the
+    dilatant law tau = k gdot^2 (Eq. 21), i.e. eta' = k gdot, above it. The paper gives no k;
+    by default k is chosen per particle so that the stress is continuous at gdot0,
+    k = (eta gdot0 + tau0 (1 - exp(-m gdot0))) / gdot0^2 (then eta' is continuous too).
+
+The critical stress is the Mohr-Coulomb reading of "adhesive force" and "inner friction
+angle" (docs/rheology.md): tau0 = c + max(p, 0) tan(phi), with p the particle's pressure.
+
+The shear rate is the second invariant gdot = sqrt(2 D:D) of the strain rate
+D = (grad u + grad u^T) / 2, with grad u from Eq. 4 applied to each velocity component; in
+simple shear u_x = G z it gives gdot = |G|.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numba as nb
+import numpy as np
+
+from ..operators import displacement, weight
+
+RHEOLOGIES = ("newtonian", "bingham", "bingham_dilatant")
+
+
+@dataclass(frozen=True)
+class Rheology:
+    """A constitutive law by name with its parameters (SI units).
+
+    The plastic (or Newtonian) viscosity eta is the model's ``density * kinematic_viscosity``.
+    """
+
+    name: str = "newtonian"
+    adhesive_force: float = 0.0  # c, Pa
+    friction_angle_deg: float = 0.0  # phi, degrees
+    stress_growth: float = 1000.0  # m of Eq. 22, s (docs/rheology.md: creep rate <~ 1/m)
+    switching_shear_rate: float = 10.0  # gdot0 of Eqs. 21-22, 1/s (not given by the paper)
+    dilatant_coefficient: float | None = None  # k of Eq. 21, Pa s^2; None: continuous at gdot0
+
+    def __post_init__(self) -> None:
+        if self.name not in RHEOLOGIES:
+            raise ValueError(f"rheology must be one of {', '.join(RHEOLOGIES)}, "
+                             f"got {self.name!r}")
+        if not self.adhesive_force >= 0.0:
+            raise ValueError(f"adhesive_force must be >= 0 Pa, got {self.adhesive_force}")
+        if not 0.0 <= self.friction_angle_deg < 90.0:
+            raise ValueError("friction_angle_deg must be in [0, 90) degrees, "
+                             f"got {self.friction_angle_deg}")
+        if not self.stress_growth > 0.0:
+            raise ValueError(f"stress_growth (m) must be > 0 s, got {self.stress_growth}")
+        if not self.switching_shear_rate > 0.0:
+            raise ValueError("switching_shear_rate must be > 0 1/s, "
+                             f"got {self.switching_shear_rate}")
+        if self.dilatant_coefficient is not None and not self.dilatant_coefficient > 0.0:
+            raise ValueError("dilatant_coefficient must be > 0 Pa s^2 or None (continuous), "
+                             f"got {self.dilatant_coefficient}")
+
+    @property
+    def is_newtonian(self) -> bool:
+        """True when eta' = eta everywhere (also a Bingham law with c = 0 and phi = 0 and no
+        dilatant branch)."""
+        return self.name == "newtonian" or (
+            self.name == "bingham" and self.adhesive_force == 0.0
+            and self.friction_angle_deg == 0.0)
+
+    @property
+    def tan_phi(self) -> float:
+        return math.tan(math.radians(self.friction_angle_deg))
+
+    def viscosity(self, shear_rate, pressure, eta: float) -> np.ndarray:
+        """eta' (Pa s) for arrays of shear rate (1/s) and pressure (Pa)."""
+        shear_rate = np.ascontiguousarray(shear_rate, dtype=np.float64)
+        pressure = np.ascontiguousarray(pressure, dtype=np.float64)
+        if self.name == "newtonian":
+            return np.full(shear_rate.shape, float(eta))
+        gdot0 = self.switching_shear_rate if self.name == "bingham_dilatant" else np.inf
+        k = -1.0 if self.dilatant_coefficient is None else float(self.dilatant_coefficient)
+        return effective_viscosity(shear_rate, pressure, float(eta), self.adhesive_force,
+                                   self.tan_phi, self.stress_growth, gdot0, k)
+
+    def stress(self, shear_rate, pressure, eta: float) -> np.ndarray:
+        """tau = eta' gdot (Pa): the constitutive law of Fig. 4."""
+        return self.viscosity(shear_rate, pressure, eta) * np.asarray(shear_rate, float)
+
+
+@nb.njit(inline="always")
+def _bingham(gdot, eta, tau0, m):
+    """Eq. 22, first branch; (1 - exp(-m gdot)) / gdot -> m as gdot -> 0 (expm1 keeps it
+    exact for small m gdot)."""
+    if gdot * m < 1e-12:
+        return eta + tau0 * m
+    return eta - tau0 * math.expm1(-m * gdot) / gdot
+
+
+@nb.njit(parallel=True, cache=True)
+def effective_viscosity(shear_rate, pressure, eta, cohesion, tan_phi, m, gdot0, k):
+    """Eq. 22 per particle with tau0 = c + max(p, 0) tan(phi).
+
+    ``gdot0 = inf`` gives the Bingham-only law; ``k < 0`` derives k per particle from
+    continuity of the stress at gdot0."""
+    n = shear_rate.shape[0]
+    out = np.empty(n)
+    for i in nb.prange(n):
+        tau0 = cohesion + max(pressure[i], 0.0) * tan_phi
+        g = abs(shear_rate[i])
+        if g <= gdot0:
+            out[i] = _bingham(g, eta, tau0, m)
+        else:
+            kk = k
+            if kk < 0.0:
+                kk = _bingham(gdot0, eta, tau0, m) / gdot0
+            out[i] = kk * g
+    return out
+
+
+@nb.njit(parallel=True, cache=True)
+def shear_rate(position, velocity, indptr, indices, rows, re, n0, dim, period):
+    """gdot_i = sqrt(2 D:D) with grad u from Eq. 4 (every neighbour within r_e counts; wall
+    particles carry their own, normally zero, velocity, which gives the no-slip shear)."""
+    n = position.shape[0]
+    out = np.zeros(n)
+    for i in nb.prange(n):
+        if not rows[i]:
+            continue
+        # g_ab = d u_a / d x_b (Eq. 4 per velocity component), scaled by d/n0 below
+        gxx = gxy = gxz = gyx = gyy = gyz = gzx = gzy = gzz = 0.0
+        for kk in range(indptr[i], indptr[i + 1]):
+            j = indices[kk]
+            dx, dy, dz = displacement(position, i, j, period)
+            r2 = dx * dx + dy * dy + dz * dz
+            r = np.sqrt(r2)
+            if r >= re:
+                continue
+            f = weight(r, re) / r2
+            ux = (velocity[j, 0] - velocity[i, 0]) * f
+            uy = (velocity[j, 1] - velocity[i, 1]) * f
+            uz = (velocity[j, 2] - velocity[i, 2]) * f
+            gxx += ux * dx
+            gxy += ux * dy
+            gxz += ux * dz
+            gyx += uy * dx
+            gyy += uy * dy
+            gyz += uy * dz
+            gzx += uz * dx
+            gzy += uz * dy
+            gzz += uz * dz
+        c = dim / n0
+        dxy = 0.5 * (gxy + gyx)
+        dxz = 0.5 * (gxz + gzx)
+        dyz = 0.5 * (gyz + gzy)
+        dd = gxx * gxx + gyy * gyy + gzz * gzz + 2.0 * (dxy * dxy + dxz * dxz + dyz * dyz)
+        out[i] = c * np.sqrt(2.0 * dd)
+    return out
