@@ -132,3 +132,23 @@ def test_implicit_viscous_step_matches_explicit_for_small_dt_and_is_stable_for_l
     explicit = predict_velocity(pos, wave, ip, ix, moving, eta, rho, g, 20 * limit, 3.1 * l0,
                                 lat.n0, lat.lam, dim, False, np.zeros(3))
     assert np.abs(explicit[rows, 0]).max() > 2.0
+
+
+def test_cli_plots_the_constitutive_law(tmp_path):
+    import csv
+
+    from snowmps.cli import main
+
+    out = tmp_path / "law.png"
+    assert main(["plot", "rheology", "--pressure", "300", "--out", str(out)]) == 0
+    assert out.stat().st_size > 10_000
+    rows = list(csv.DictReader(open(tmp_path / "law.csv")))
+    g = np.array([float(r["shear_rate_1_s"]) for r in rows])
+    tau = np.array([float(r["stress_bingham_dilatant_Pa"]) for r in rows])
+    tau0 = 100.0 + 300.0 * np.tan(np.radians(24.0))
+    # yield stress plateau below the switch, k gdot^2 above it
+    assert tau[(g > 1) & (g < 9)] == pytest.approx(tau0 + 0.012 * g[(g > 1) & (g < 9)], rel=1e-5)
+    assert tau[-1] == pytest.approx(tau[np.argmin(abs(g - 10))] * (g[-1] / 10) ** 2, rel=1e-3)
+    with pytest.raises(SystemExit) as bad:  # argparse: one-line usage error, exit status 2
+        main(["plot", "rheology", "--friction-angle", "-3", "--out", str(out)])
+    assert bad.value.code == 2

@@ -10,7 +10,8 @@ import argparse
 import sys
 from pathlib import Path
 
-VALIDATIONS = ("hydrostatic-2d", "hydrostatic-3d", "dam-break-2d", "dam-break-3d")
+VALIDATIONS = ("hydrostatic-2d", "hydrostatic-3d", "dam-break-2d", "dam-break-3d",
+               "bingham-poiseuille", "coulomb-slope")
 
 
 class UsageError(Exception):
@@ -25,6 +26,18 @@ def _positive(name):
             raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
         if not value > 0:
             raise argparse.ArgumentTypeError(f"{name} must be > 0, got {text}")
+        return value
+    return parse
+
+
+def _non_negative(name):
+    def parse(text):
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
+        if not value >= 0:
+            raise argparse.ArgumentTypeError(f"{name} must be >= 0, got {text}")
         return value
     return parse
 
@@ -53,6 +66,25 @@ def _parser() -> argparse.ArgumentParser:
     v.add_argument("--quiet", action="store_true", help="no progress bar")
 
     sub.add_parser("cases", help="list the built-in cases")
+
+    pl = sub.add_parser("plot", help="figures: 'rheology' draws the constitutive law (Fig. 4)")
+    pl.add_argument("what", choices=("rheology",))
+    pl.add_argument("--viscosity", type=_non_negative("--viscosity"), default=0.012,
+                    help="plastic viscosity eta (Pa s, default 0.012)")
+    pl.add_argument("--adhesive-force", type=_non_negative("--adhesive-force"), default=100.0,
+                    help="adhesive force c (Pa, default 100)")
+    pl.add_argument("--friction-angle", type=_non_negative("--friction-angle"), default=24.0,
+                    help="inner friction angle phi (degrees, default 24)")
+    pl.add_argument("--pressure", type=_non_negative("--pressure"), default=0.0,
+                    help="pressure p in tau0 = c + p tan(phi) (Pa, default 0)")
+    pl.add_argument("--stress-growth", type=_positive("--stress-growth"), default=None,
+                    help="stress growth coefficient m (s, default: the model's)")
+    pl.add_argument("--switching-shear-rate", type=_positive("--switching-shear-rate"),
+                    default=None, help="switching shear rate (1/s, default: the model's)")
+    pl.add_argument("--dilatant-coefficient", type=_positive("--dilatant-coefficient"),
+                    default=None, help="k (Pa s^2; default: continuous stress at the switch)")
+    pl.add_argument("--out", type=Path, default=Path("rheology.png"),
+                    help="PNG to write (a CSV of the curves goes beside it)")
     return p
 
 
@@ -77,14 +109,18 @@ def _run(args) -> int:
 
 
 def _validate(args) -> int:
-    from .validate import dam_break, hydrostatic
+    from .validate import bingham_poiseuille, coulomb_slope, dam_break, hydrostatic
 
-    kind, dim = args.name.rsplit("-", 1)
-    dim = int(dim[0])
+    modules = {"hydrostatic": hydrostatic, "dam-break": dam_break,
+               "bingham-poiseuille": bingham_poiseuille, "coulomb-slope": coulomb_slope}
+    if args.name in modules:
+        kind, dim = args.name, 2
+    else:
+        kind, dim = args.name.rsplit("-", 1)
+        dim = int(dim[0])
     out = args.out or Path("validation") / "output" / args.name
     _check_writable(out)
-    module = hydrostatic if kind == "hydrostatic" else dam_break
-    result = module.run(dim, out, spacing=args.spacing, progress=not args.quiet)
+    result = modules[kind].run(dim, out, spacing=args.spacing, progress=not args.quiet)
     print(result.json_line())
     return 0 if result.passed else 1
 
@@ -94,6 +130,22 @@ def _cases(_args) -> int:
 
     for name, builder in sorted(CASES.items()):
         print(f"{name:14s} {builder.__doc__.strip().splitlines()[0]}")
+    return 0
+
+
+def _plot(args) -> int:
+    from .physics.rheology import Rheology
+    from .plots.rheology import plot_constitutive_law
+
+    defaults = Rheology()
+    _check_writable(args.out.parent if str(args.out.parent) else Path("."))
+    png, csv = plot_constitutive_law(
+        args.out, viscosity=args.viscosity, adhesive_force=args.adhesive_force,
+        friction_angle_deg=args.friction_angle, pressure=args.pressure,
+        stress_growth=args.stress_growth or defaults.stress_growth,
+        switching_shear_rate=args.switching_shear_rate or defaults.switching_shear_rate,
+        dilatant_coefficient=args.dilatant_coefficient)
+    print(f"wrote {png} and {csv}", file=sys.stderr)
     return 0
 
 
@@ -109,7 +161,7 @@ def _check_writable(folder: Path) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
-    handlers = {"run": _run, "validate": _validate, "cases": _cases}
+    handlers = {"run": _run, "validate": _validate, "cases": _cases, "plot": _plot}
     try:
         return handlers[args.command](args)
     except (UsageError, ValueError) as e:

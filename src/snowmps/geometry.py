@@ -73,3 +73,17 @@ def tank_walls(lo, hi, spacing: float, dim: int, layers: int, inner_layers: int 
     pts, depth = pts[keep], depth[keep]
     kind = np.where(depth <= inner_layers, Kind.INNER_WALL, Kind.DUMMY_WALL).astype(np.int8)
     return pts, kind
+
+
+def periodic_slab_walls(x_length: float, y_width: float, z_face: float, spacing: float, dim: int,
+                        layers: int, inner_layers: int, below: bool = True):
+    """Wall layers under (``below``) or over the plane z = ``z_face``, spanning exactly
+    [0, x_length) x [0, y_width): a bed (or lid) that continues seamlessly across periodic
+    boundaries in x (and y). Returns positions and kinds, innermost layers first."""
+    t = layers * spacing
+    lo = [0.0, 0.0, z_face - t] if below else [0.0, 0.0, z_face]
+    hi = [x_length, y_width, z_face] if below else [x_length, y_width, z_face + t]
+    pts = lattice_block(lo, hi, spacing, dim)
+    depth = np.round(np.abs(pts[:, 2] - z_face) / spacing + 0.5)
+    kind = np.where(depth <= inner_layers, Kind.INNER_WALL, Kind.DUMMY_WALL).astype(np.int8)
+    return pts, kind

@@ -1,0 +1,1 @@
+"""Figures (matplotlib, headless): each function writes a PNG and the CSV of its data."""
