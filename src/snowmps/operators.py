@@ -3,6 +3,11 @@
 All kernels take arrays and plain numbers. ``rows`` selects the particles for which a value is
 computed (others get 0); ``contributes`` selects the particles that count as neighbours j.
 Positions are (N, 3); ``dim`` is the d of Eqs. 4-5 (2 or 3).
+
+Periodic boundaries: every pair kernel takes ``period`` as its last argument, a float64 array
+of shape (3,) with the box length per axis in metres (0.0 = that axis is not periodic; ``None``,
+the default, = no axis is). Pair vectors r_j - r_i come from :func:`displacement`, the minimum
+image per periodic axis. :func:`wrap_positions` maps positions back into [lo, lo + L).
 """
 
 from __future__ import annotations
@@ -19,6 +24,59 @@ def weight(r, re):
     if r >= re or r <= 0.0:
         return 0.0
     return re / r - 1.0
+
+
+@nb.njit(inline="always", cache=True)
+def wrap(d, length):
+    """Minimum image of one component d of a pair vector on an axis of period ``length``
+    (``length`` 0.0 = not periodic: d unchanged)."""
+    if length > 0.0:
+        return d - length * np.floor(d / length + 0.5)
+    return d
+
+
+@nb.njit(inline="always", cache=True)
+def displacement(position, i, j, period):
+    """r_j - r_i as a tuple (dx, dy, dz), minimum image on every axis with period[k] > 0."""
+    return (wrap(position[j, 0] - position[i, 0], period[0]),
+            wrap(position[j, 1] - position[i, 1], period[1]),
+            wrap(position[j, 2] - position[i, 2], period[2]))
+
+
+@nb.njit(cache=True)
+def resolve_period(period):
+    """``period`` as a float64[3] array; ``None`` gives zeros (nothing periodic)."""
+    if period is None:
+        return np.zeros(3)
+    return period
+
+
+def as_period(period) -> np.ndarray:
+    """Python-side normalisation: ``None`` or a length-3 sequence -> contiguous float64[3]."""
+    if period is None:
+        return np.zeros(3)
+    out = np.ascontiguousarray(period, dtype=np.float64)
+    if out.shape != (3,):
+        raise ValueError(f"period must have 3 components (m per axis), got shape {out.shape}")
+    return out
+
+
+@nb.njit(parallel=True, cache=True)
+def wrap_positions(position, lo, length, rows=None):
+    """In place: on every axis with length[k] > 0, move the coordinate of each particle into
+    [lo[k], lo[k] + length[k]). With ``rows`` (bool mask) only those particles are touched
+    (the step passes the moving particles: walls are never moved)."""
+    n = position.shape[0]
+    for i in nb.prange(n):
+        if rows is not None and not rows[i]:
+            continue
+        for k in range(3):
+            if length[k] > 0.0:
+                x = position[i, k] - length[k] * np.floor((position[i, k] - lo[k]) / length[k])
+                # rounding can give exactly lo + L for x a hair below lo
+                if x >= lo[k] + length[k]:
+                    x -= length[k]
+                position[i, k] = x
 
 
 @dataclass(frozen=True)
@@ -48,8 +106,9 @@ def lattice_constants(spacing: float, radius: float, dim: int) -> LatticeConstan
 
 
 @nb.njit(parallel=True, cache=True)
-def number_density(position, indptr, indices, rows, contributes, re):
+def number_density(position, indptr, indices, rows, contributes, re, period=None):
     """Eq. 7: n_i = sum_j w(|r_j - r_i|); also returns the neighbour count within r_e."""
+    period = resolve_period(period)
     n = position.shape[0]
     nd = np.zeros(n)
     count = np.zeros(n, dtype=np.int32)
@@ -62,9 +121,7 @@ def number_density(position, indptr, indices, rows, contributes, re):
             j = indices[k]
             if not contributes[j]:
                 continue
-            dx = position[j, 0] - position[i, 0]
-            dy = position[j, 1] - position[i, 1]
-            dz = position[j, 2] - position[i, 2]
+            dx, dy, dz = displacement(position, i, j, period)
             r = np.sqrt(dx * dx + dy * dy + dz * dz)
             if r < re:
                 s += weight(r, re)
@@ -75,12 +132,14 @@ def number_density(position, indptr, indices, rows, contributes, re):
 
 
 @nb.njit(parallel=True, cache=True)
-def gradient_from(position, phi, phi_ref, indptr, indices, rows, contributes, re, n0, dim):
+def gradient_from(position, phi, phi_ref, indptr, indices, rows, contributes, re, n0, dim,
+                  period=None):
     """Eq. 4 with a reference value per particle:
     d/n0 sum_j (phi_j - ref_i) (r_j - r_i) / |r_j - r_i|^2 w_ij.
 
     ``phi_ref = phi`` is Eq. 4 itself; the pressure gradient of Koshizuka & Oka (1996) passes
     the neighbourhood minimum of p as the reference."""
+    period = resolve_period(period)
     n = position.shape[0]
     out = np.zeros((n, 3))
     for i in nb.prange(n):
@@ -93,9 +152,7 @@ def gradient_from(position, phi, phi_ref, indptr, indices, rows, contributes, re
             j = indices[k]
             if not contributes[j]:
                 continue
-            dx = position[j, 0] - position[i, 0]
-            dy = position[j, 1] - position[i, 1]
-            dz = position[j, 2] - position[i, 2]
+            dx, dy, dz = displacement(position, i, j, period)
             r2 = dx * dx + dy * dy + dz * dz
             r = np.sqrt(r2)
             if r < re:
@@ -109,14 +166,16 @@ def gradient_from(position, phi, phi_ref, indptr, indices, rows, contributes, re
     return out
 
 
-def gradient(position, phi, indptr, indices, rows, contributes, re, n0, dim):
+def gradient(position, phi, indptr, indices, rows, contributes, re, n0, dim, period=None):
     """Eq. 4: grad phi_i = d/n0 sum_j (phi_j - phi_i) (r_j - r_i) / |r_j - r_i|^2 w_ij."""
-    return gradient_from(position, phi, phi, indptr, indices, rows, contributes, re, n0, dim)
+    return gradient_from(position, phi, phi, indptr, indices, rows, contributes, re, n0, dim,
+                         as_period(period))
 
 
 @nb.njit(parallel=True, cache=True)
-def laplacian(position, phi, indptr, indices, rows, contributes, re, n0, lam, dim):
+def laplacian(position, phi, indptr, indices, rows, contributes, re, n0, lam, dim, period=None):
     """Eq. 5: lap phi_i = 2d/(lambda n0) sum_j (phi_j - phi_i) w_ij, for scalar or (N, m) phi."""
+    period = resolve_period(period)
     n = position.shape[0]
     m = phi.shape[1]
     out = np.zeros((n, m))
@@ -128,9 +187,7 @@ def laplacian(position, phi, indptr, indices, rows, contributes, re, n0, lam, di
             j = indices[k]
             if not contributes[j]:
                 continue
-            dx = position[j, 0] - position[i, 0]
-            dy = position[j, 1] - position[i, 1]
-            dz = position[j, 2] - position[i, 2]
+            dx, dy, dz = displacement(position, i, j, period)
             r = np.sqrt(dx * dx + dy * dy + dz * dz)
             if r < re:
                 w = weight(r, re)
@@ -142,9 +199,10 @@ def laplacian(position, phi, indptr, indices, rows, contributes, re, n0, lam, di
 
 
 @nb.njit(parallel=True, cache=True)
-def divergence(position, vec, indptr, indices, rows, contributes, re, n0, dim):
+def divergence(position, vec, indptr, indices, rows, contributes, re, n0, dim, period=None):
     """MPS divergence (the operator of Eq. 4 contracted with r_ij):
     div u_i = d/n0 sum_j (u_j - u_i) . (r_j - r_i) / |r_j - r_i|^2 w_ij."""
+    period = resolve_period(period)
     n = position.shape[0]
     out = np.zeros(n)
     for i in nb.prange(n):
@@ -155,9 +213,7 @@ def divergence(position, vec, indptr, indices, rows, contributes, re, n0, dim):
             j = indices[k]
             if not contributes[j]:
                 continue
-            dx = position[j, 0] - position[i, 0]
-            dy = position[j, 1] - position[i, 1]
-            dz = position[j, 2] - position[i, 2]
+            dx, dy, dz = displacement(position, i, j, period)
             r2 = dx * dx + dy * dy + dz * dz
             r = np.sqrt(r2)
             if r < re:
