@@ -75,3 +75,78 @@ def test_single_pass_fill_with_capacity_matches_and_falls_back(rng):
     ref = brute_force_neighbors(moved, 0.15)
     assert all(set(again.indices[again.indptr[i]:again.indptr[i + 1]].tolist()) == ref[i]
                for i in range(400))
+
+
+def _periodic_cloud(rng, dim, n, period, lo):
+    """Random particles in the periodic box, a few within 1 % of both ends of every periodic
+    axis (and a few a hair outside, as between a position update and the wrap)."""
+    extent = np.where(period > 0, period, 1.0)
+    pos = lo + rng.uniform(0, 1, size=(n, 3)) * extent
+    for k in np.flatnonzero(period > 0):
+        pos[:25, k] = lo[k] + rng.uniform(0, 0.01, 25) * period[k]
+        pos[25:50, k] = lo[k] + period[k] - rng.uniform(0, 0.01, 25) * period[k]
+        pos[50:53, k] = lo[k] - 1e-9
+        pos[53:56, k] = lo[k] + period[k] + 1e-9
+    if dim == 2:
+        pos[:, 1] = 0.0
+    return pos
+
+
+@pytest.mark.parametrize("dim, period", [
+    (2, [1.0, 0.0, 0.0]),  # periodic in x
+    (2, [1.0, 0.0, 0.8]),  # periodic in x and z
+    (3, [1.0, 0.0, 0.0]),
+    (3, [0.9, 0.7, 0.0]),  # x and y, the box y-length 7 cells of 0.1
+    (3, [0.63, 0.7, 0.8]),  # fully periodic, x exactly 3 cells
+])
+def test_periodic_csr_matches_brute_force_minimum_image(dim, period, rng):
+    period = np.array(period)
+    lo = np.array([-0.3, 0.1, 0.25])
+    pos = _periodic_cloud(rng, dim, 700, period, lo)
+    cutoff = 0.21
+    ip, ix = build_neighbor_csr(pos, cutoff, period=period, lo=lo)
+    ref = brute_force_neighbors(pos, cutoff, period)
+    wraps = 0
+    for i in range(len(pos)):
+        row = ix[ip[i]:ip[i + 1]].tolist()
+        assert len(set(row)) == len(row)  # no pair found twice
+        assert set(row) == ref[i]
+        wraps += any(abs(pos[j] - pos[i]).max() > cutoff for j in row)
+    assert wraps > 0  # the test does exercise pairs across the boundary
+    # the single-pass fill with capacities gives the same list
+    ip2, ix2 = build_neighbor_csr(pos, cutoff, capacity=np.diff(ip), period=period, lo=lo)
+    assert np.array_equal(ip, ip2) and np.array_equal(ix, ix2)
+
+
+def test_periodic_length_needs_three_cells(rng):
+    pos = rng.uniform(0, 0.5, size=(50, 3))
+    with pytest.raises(ValueError, match=r"at least 3 x \(largest radius \+ skin\)"):
+        build_neighbor_csr(pos, 0.2, period=[0.59, 0.0, 0.0])
+    with pytest.raises(ValueError, match="at least 3"):
+        NeighborList.build(pos, radius=0.18, skin=0.02, period=[0.0, 0.0, 0.5])
+    build_neighbor_csr(pos, 0.2, period=[0.61, 0.0, 0.0])  # 3 cells is enough
+
+
+def test_periodic_cell_order_is_a_permutation(rng):
+    period = np.array([1.0, 0.0, 0.0])
+    pos = _periodic_cloud(rng, 3, 500, period, np.zeros(3))
+    order = cell_order(pos, 0.1, period, np.zeros(3))
+    assert sorted(order.tolist()) == list(range(500))
+
+
+def test_verlet_criterion_uses_minimum_image(rng):
+    period = np.array([1.0, 0.0, 0.0])
+    pos = _periodic_cloud(rng, 2, 300, period, np.zeros(3))
+    pos[0, 0] = 1.0 - 0.004
+    nl = NeighborList.build(pos, radius=0.2, skin=0.02, period=period)
+    moved = pos.copy()
+    moved[0, 0] = 0.004  # wrapped across x = L: moved 0.008 < skin/2, not 0.992
+    assert not nl.needs_rebuild(moved)
+    ref = brute_force_neighbors(moved, 0.2, period)
+    for i in range(300):
+        assert ref[i] <= set(nl.indices[nl.indptr[i]:nl.indptr[i + 1]].tolist())
+    moved[0, 0] = 0.012  # now 0.016 > skin/2
+    assert nl.needs_rebuild(moved)
+    # without the period the same wrap would count as a jump of almost L
+    assert NeighborList.build(pos, radius=0.2, skin=0.02).needs_rebuild(
+        np.where(np.arange(300)[:, None] == 0, [0.004, 0.0, pos[0, 2]], pos))

@@ -8,28 +8,40 @@ since the build (the Verlet criterion); :class:`NeighborList` tracks that explic
 
 Rows of particles that need no neighbours (dummy walls) stay empty: dummy walls only appear as
 neighbours of others (Saito et al. 2012, Fig. 2).
+
+Periodic boundaries (minimum image): ``period`` (float64[3], box length per axis in m, 0 = not
+periodic) and ``lo`` (the box's lower corner) make the cell grid span [lo, lo + L) exactly on a
+periodic axis, with neighbour cells wrapping modulo the cell count; see :func:`cell_grid` for
+the 3-cell requirement.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numba as nb
 import numpy as np
 
+from .operators import as_period, displacement, wrap
+
 
 @nb.njit(cache=True)
-def _cell_coordinates(position, origin, cell_size, shape):
+def _cell_coordinates(position, origin, cell_size, shape, period):
+    """Flat cell index per particle. Off a periodic axis coordinates are clamped to the grid;
+    on a periodic axis (period[k] > 0) they wrap modulo the cell count, so a particle a hair
+    outside [lo, lo + L) still lands in the right cell."""
     n = position.shape[0]
     cell = np.empty(n, dtype=np.int64)
+    c = np.empty(3, dtype=np.int64)
     for i in range(n):
-        cx = int((position[i, 0] - origin[0]) / cell_size)
-        cy = int((position[i, 1] - origin[1]) / cell_size)
-        cz = int((position[i, 2] - origin[2]) / cell_size)
-        cx = min(max(cx, 0), shape[0] - 1)
-        cy = min(max(cy, 0), shape[1] - 1)
-        cz = min(max(cz, 0), shape[2] - 1)
-        cell[i] = (cx * shape[1] + cy) * shape[2] + cz
+        for k in range(3):
+            ck = int(np.floor((position[i, k] - origin[k]) / cell_size[k]))
+            if period[k] > 0.0:
+                ck = ck % shape[k]
+            else:
+                ck = min(max(ck, 0), shape[k] - 1)
+            c[k] = ck
+        cell[i] = (c[0] * shape[1] + c[1]) * shape[2] + c[2]
     return cell
 
 
@@ -54,12 +66,22 @@ def counting_sort(cell, n_cells):
     return cell_start, order
 
 
+@nb.njit(inline="always")
+def _cell_range(c, size, periodic):
+    """Neighbour cells c-1..c+1 along one axis as a loop range; on a periodic axis the range
+    may leave [0, size) and is taken modulo size by the caller."""
+    if periodic:
+        return c - 1, c + 2
+    return max(c - 1, 0), min(c + 2, size)
+
+
 @nb.njit(parallel=True, cache=True)
 def _fill_pairs(position, row_mask, cell, cell_start, order, shape, cutoff2, start, capacity,
-                buffer):
+                buffer, period):
     """Row i writes at most capacity[i] neighbours into buffer from start[i] and returns the
     true counts (a count above the capacity means the row overflowed). With zero capacities
-    this is the counting pass; with the counts as capacities and indptr as starts, the fill."""
+    this is the counting pass; with the counts as capacities and indptr as starts, the fill.
+    Neighbour cells wrap and distances are minimum images on periodic axes (period[k] > 0)."""
     n = position.shape[0]
     counts = np.zeros(n, dtype=np.int64)
     sy = shape[2]
@@ -74,17 +96,21 @@ def _fill_pairs(position, row_mask, cell, cell_start, order, shape, cutoff2, sta
         k = 0
         cap = capacity[i]
         base = start[i]
-        for ix in range(max(cx - 1, 0), min(cx + 2, shape[0])):
-            for iy in range(max(cy - 1, 0), min(cy + 2, shape[1])):
-                for iz in range(max(cz - 1, 0), min(cz + 2, shape[2])):
+        x0, x1 = _cell_range(cx, shape[0], period[0] > 0.0)
+        y0, y1 = _cell_range(cy, shape[1], period[1] > 0.0)
+        z0, z1 = _cell_range(cz, shape[2], period[2] > 0.0)
+        for ox in range(x0, x1):
+            ix = (ox + shape[0]) % shape[0]
+            for oy in range(y0, y1):
+                iy = (oy + shape[1]) % shape[1]
+                for oz in range(z0, z1):
+                    iz = (oz + shape[2]) % shape[2]
                     cc = (ix * shape[1] + iy) * shape[2] + iz
                     for s in range(cell_start[cc], cell_start[cc + 1]):
                         j = order[s]
                         if j == i:
                             continue
-                        dx = position[j, 0] - position[i, 0]
-                        dy = position[j, 1] - position[i, 1]
-                        dz = position[j, 2] - position[i, 2]
+                        dx, dy, dz = displacement(position, i, j, period)
                         if dx * dx + dy * dy + dz * dz < cutoff2:
                             if k < cap:
                                 buffer[base + k] = j
@@ -104,60 +130,103 @@ def _compact(buffer, start, counts, indptr):
     return indices
 
 
-def cell_grid(position: np.ndarray, cell_size: float):
-    """Origin and shape of a grid of cubic cells covering all positions."""
-    lo = position.min(axis=0)
-    hi = position.max(axis=0)
-    shape = np.maximum(np.floor((hi - lo) / cell_size).astype(np.int64) + 1, 1)
+def _periodic_arrays(period, lo):
+    period = as_period(period)
+    if (period < 0.0).any():
+        raise ValueError(f"periodic lengths must be >= 0 m, got {period.tolist()}")
+    lo = np.zeros(3) if lo is None else np.ascontiguousarray(lo, dtype=np.float64)
+    if lo.shape != (3,):
+        raise ValueError(f"periodic lo must have 3 components, got shape {lo.shape}")
+    return period, lo
+
+
+def cell_grid(position: np.ndarray, cell_size: float, period=None, lo=None):
+    """Origin, cell sizes (3,) and shape (3,) of a grid of cells covering all positions.
+
+    Off periodic axes the cells are cubes of ``cell_size`` from the smallest coordinate. On a
+    periodic axis k (``period[k]`` = L > 0, box [lo[k], lo[k] + L)) the grid spans exactly the
+    box with floor(L / cell_size) cells of size L / ncell >= cell_size; ncell >= 3 is required,
+    since with fewer cells the neighbour cells c - 1 and c + 1 coincide and a pair would be
+    found twice (and the minimum image would no longer be unique within the cutoff).
+    """
+    period, lo = _periodic_arrays(period, lo)
+    if len(position):
+        origin = position.min(axis=0)
+        hi = position.max(axis=0)
+    else:
+        origin = np.zeros(3)
+        hi = np.zeros(3)
+    shape = np.maximum(np.floor((hi - origin) / cell_size).astype(np.int64) + 1, 1)
+    size = np.full(3, float(cell_size))
+    for k in np.flatnonzero(period > 0.0):
+        ncell = int(np.floor(period[k] / cell_size))
+        if ncell < 3:
+            raise ValueError(
+                f"periodic length {period[k]:g} m along axis {'xyz'[k]} is too short: it must "
+                f"be at least 3 x (largest radius + skin) = {3 * cell_size:g} m, so that the "
+                "cell grid has at least 3 cells along that axis")
+        origin[k] = lo[k]
+        shape[k] = ncell
+        size[k] = period[k] / ncell
     if np.prod(shape.astype(np.float64)) > 8 * max(len(position), 1) + 1e6:
         raise ValueError(
             "particles spread over too large a region for a dense cell grid "
             f"({shape.tolist()} cells of {cell_size:g} m); check for particles far outside "
             "the domain"
         )
-    return lo, shape
+    return origin, size, shape
 
 
-def cell_order(position: np.ndarray, cell_size: float) -> np.ndarray:
-    """Particle order sorted by cell (stable): used to reorder the state for locality."""
-    origin, shape = cell_grid(position, cell_size)
-    cell = _cell_coordinates(position, origin, cell_size, shape)
+def cell_order(position: np.ndarray, cell_size: float, period=None, lo=None) -> np.ndarray:
+    """Particle order sorted by cell (stable): used to reorder the state for locality.
+
+    ``period`` / ``lo``: periodic box lengths and lower corner per axis (m), see
+    :func:`build_neighbor_csr`."""
+    period, lo = _periodic_arrays(period, lo)
+    origin, size, shape = cell_grid(position, cell_size, period, lo)
+    cell = _cell_coordinates(position, origin, size, shape, period)
     _, order = counting_sort(cell, int(np.prod(shape)))
     return order
 
 
 def build_neighbor_csr(position: np.ndarray, cutoff: float, row_mask: np.ndarray | None = None,
-                       capacity: np.ndarray | None = None):
+                       capacity: np.ndarray | None = None, period=None, lo=None):
     """Full neighbour list as CSR arrays (indptr int64, indices int32), O(N).
 
     Row i lists every j != i with |r_j - r_i| < cutoff, in increasing cell order; rows with
     ``row_mask[i] == False`` are empty. With ``capacity`` (expected neighbours per row, e.g.
     the counts of the previous build) the list is filled in one pass over the cells and
     compacted; if any row overflows its capacity the build falls back to counting first.
+
+    Periodic boundaries: ``period`` (float64[3], box length per axis in m, 0 = not periodic;
+    ``None`` = nothing periodic) and ``lo`` (lower corner of the periodic box per axis, m;
+    ``None`` = 0). On a periodic axis the grid spans [lo, lo + L) (:func:`cell_grid`), the
+    neighbour cells wrap and |r_j - r_i| is the minimum-image distance.
     """
     position = np.ascontiguousarray(position, dtype=np.float64)
+    period, lo = _periodic_arrays(period, lo)
     n = position.shape[0]
     if row_mask is None:
         row_mask = np.ones(n, dtype=np.bool_)
-    origin, shape = cell_grid(position, cutoff)
-    cell = _cell_coordinates(position, origin, cutoff, shape)
+    origin, size, shape = cell_grid(position, cutoff, period, lo)
+    cell = _cell_coordinates(position, origin, size, shape, period)
     cell_start, order = counting_sort(cell, int(np.prod(shape)))
     cutoff2 = cutoff * cutoff
     if capacity is not None and capacity.shape == (n,):
         start = _offsets(capacity)
         buffer = np.empty(start[-1], dtype=np.int32)
         counts = _fill_pairs(position, row_mask, cell, cell_start, order, shape, cutoff2,
-                             start, capacity, buffer)
+                             start, capacity, buffer, period)
         if (counts <= capacity).all():
             indptr = _offsets(counts)
             return indptr, _compact(buffer, start, counts, indptr)
     nothing = np.zeros(n, dtype=np.int64)
     counts = _fill_pairs(position, row_mask, cell, cell_start, order, shape, cutoff2,
-                         nothing, nothing, np.empty(0, dtype=np.int32))
+                         nothing, nothing, np.empty(0, dtype=np.int32), period)
     indptr = _offsets(counts)
     indices = np.empty(indptr[-1], dtype=np.int32)
     _fill_pairs(position, row_mask, cell, cell_start, order, shape, cutoff2, indptr, counts,
-                indices)
+                indices, period)
     return indptr, indices
 
 
@@ -168,9 +237,14 @@ def _offsets(counts: np.ndarray) -> np.ndarray:
     return out
 
 
-def brute_force_neighbors(position: np.ndarray, cutoff: float) -> list[set[int]]:
-    """O(N^2) reference for tests."""
-    d2 = ((position[:, None, :] - position[None, :, :]) ** 2).sum(axis=-1)
+def brute_force_neighbors(position: np.ndarray, cutoff: float, period=None) -> list[set[int]]:
+    """O(N^2) reference for tests; ``period`` (box length per axis, 0 = not periodic) applies
+    the minimum image."""
+    period = as_period(period)
+    d = position[None, :, :] - position[:, None, :]
+    length = np.where(period > 0.0, period, 1.0)
+    d = np.where(period > 0.0, d - length * np.floor(d / length + 0.5), d)
+    d2 = (d**2).sum(axis=-1)
     np.fill_diagonal(d2, np.inf)
     return [set(np.nonzero(row < cutoff * cutoff)[0].tolist()) for row in d2]
 
@@ -190,26 +264,34 @@ class NeighborList:
     skin: float
     reference_position: np.ndarray
     builds: int = 0
+    period: np.ndarray = field(default_factory=lambda: np.zeros(3))  # m per axis, 0 = open
+    lo: np.ndarray = field(default_factory=lambda: np.zeros(3))  # periodic box corner, m
 
     @classmethod
     def build(cls, position, radius, skin, row_mask=None, builds=0,
-              previous: "NeighborList | None" = None) -> "NeighborList":
+              previous: "NeighborList | None" = None, period=None,
+              lo=None) -> "NeighborList":
         """Build the list; with ``previous`` (same particles, same order) its row counts plus
-        a margin serve as capacities for a single-pass fill."""
+        a margin serve as capacities for a single-pass fill. ``period``/``lo``: the periodic
+        box (see :func:`build_neighbor_csr`)."""
+        period, lo = _periodic_arrays(period, lo)
         cutoff = radius + skin
         capacity = None
         if previous is not None and len(previous.indptr) == len(position) + 1:
             counts = np.diff(previous.indptr)
             capacity = counts + np.maximum(4, counts // 8)
-        indptr, indices = build_neighbor_csr(position, cutoff, row_mask, capacity)
-        return cls(indptr, indices, cutoff, skin, position.copy(), builds + 1)
+        indptr, indices = build_neighbor_csr(position, cutoff, row_mask, capacity, period, lo)
+        return cls(indptr, indices, cutoff, skin, position.copy(), builds + 1, period, lo)
 
     def needs_rebuild(self, position: np.ndarray) -> bool:
+        """Verlet criterion; displacements are minimum images on periodic axes (a particle
+        that wrapped from x = L - eps to x = eps has moved 2 eps, not L)."""
         if position.shape != self.reference_position.shape:
             return True
         if self.skin <= 0.0:
             return True
-        return _max_displacement(position, self.reference_position) > 0.5 * self.skin
+        return (_max_displacement(position, self.reference_position, self.period)
+                > 0.5 * self.skin)
 
     @property
     def pair_count(self) -> int:
@@ -217,12 +299,12 @@ class NeighborList:
 
 
 @nb.njit(cache=True)
-def _max_displacement(a, b):
+def _max_displacement(a, b, period):
     m = 0.0
     for i in range(a.shape[0]):
-        dx = a[i, 0] - b[i, 0]
-        dy = a[i, 1] - b[i, 1]
-        dz = a[i, 2] - b[i, 2]
+        dx = wrap(a[i, 0] - b[i, 0], period[0])
+        dy = wrap(a[i, 1] - b[i, 1], period[1])
+        dz = wrap(a[i, 2] - b[i, 2], period[2])
         d = dx * dx + dy * dy + dz * dz
         if d > m:
             m = d
