@@ -103,3 +103,99 @@ def test_operators_match_brute_force_on_disordered_particles(dim, rng):
     np.testing.assert_allclose(nd, brute_number_density(pos, re), rtol=1e-12)
     g = gradient(pos, phi, ip, ix, everyone, everyone, re, n0, dim)
     np.testing.assert_allclose(g, brute_gradient(pos, phi, re, n0, dim), rtol=1e-10, atol=1e-10)
+
+
+def _periodic_lattice(dim, nx=20, nz=12, l0=0.1, ny=8):
+    """Lattice filling [0, nx l0) in x (periodic), [0, nz l0) in z (and y in 3D)."""
+    hi = [nx * l0, ny * l0, nz * l0]
+    pos = lattice_block([0, 0, 0], hi, l0, dim)
+    period = np.array([nx * l0, 0.0, 0.0])
+    return pos, period, l0
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_number_density_on_a_periodic_lattice_is_n0_everywhere(dim):
+    pos, period, l0 = _periodic_lattice(dim)
+    re = 2.1 * l0
+    c = lattice_constants(l0, re, dim)
+    everyone = np.ones(len(pos), bool)
+    # periodic in x only: every particle at least r_e from the z (and y) faces, ends in x
+    # included, has the full lattice neighbourhood
+    ip, ix = build_neighbor_csr(pos, re, period=period)
+    nd, count = number_density(pos, ip, ix, everyone, everyone, re, period)
+    hi = pos.max(axis=0) + 0.5 * l0
+    away = (pos[:, 2] > re) & (pos[:, 2] < hi[2] - re)
+    if dim == 3:
+        away &= (pos[:, 1] > re) & (pos[:, 1] < hi[1] - re)
+    x_end = (pos[:, 0] < re) | (pos[:, 0] > period[0] - re)
+    assert (away & x_end).sum() > 0
+    np.testing.assert_allclose(nd[away], c.n0, rtol=0, atol=1e-12 * c.n0)
+    assert (count[away] == c.count).all()
+    # without the period the ends lose neighbours
+    ip0, ix0 = build_neighbor_csr(pos, re)
+    nd0, _ = number_density(pos, ip0, ix0, everyone, everyone, re)
+    assert (nd0[away & x_end] < c.n0 - 0.01).all()
+    # periodic on every axis: literally every particle
+    full = hi.copy()
+    if dim == 2:
+        full[1] = 0.0
+    ip, ix = build_neighbor_csr(pos, re, period=full)
+    nd, _ = number_density(pos, ip, ix, everyone, everyone, re, full)
+    np.testing.assert_allclose(nd, c.n0, rtol=0, atol=1e-12 * c.n0)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_gradient_of_periodic_field_is_as_accurate_at_the_ends(dim):
+    pos, period, l0 = _periodic_lattice(dim)
+    length = period[0]
+    re = 2.1 * l0
+    n0 = lattice_constants(l0, re, dim).n0
+    k = 2 * np.pi / length
+    phi = np.sin(k * pos[:, 0])
+    exact = k * np.cos(k * pos[:, 0])
+    ip, ix = build_neighbor_csr(pos, re, period=period)
+    everyone = np.ones(len(pos), bool)
+    g = gradient(pos, phi, ip, ix, everyone, everyone, re, n0, dim, period)
+    hi = pos.max(axis=0) + 0.5 * l0
+    away = (pos[:, 2] > re) & (pos[:, 2] < hi[2] - re)
+    if dim == 3:
+        away &= (pos[:, 1] > re) & (pos[:, 1] < hi[1] - re)
+    x_end = (pos[:, 0] < re) | (pos[:, 0] > length - re)
+    middle = abs(pos[:, 0] - length / 2) < re
+    err = abs(g[:, 0] - exact)
+    # on a uniform periodic lattice the MPS gradient of sin(kx) is C k cos(kx) exactly, with
+    # the same C everywhere: the ends are exactly as accurate as the middle
+    steep = away & (abs(exact) > 0.5 * k)
+    ratio = np.median(g[steep, 0] / exact[steep])
+    np.testing.assert_allclose(g[away, 0], ratio * exact[away], atol=1e-10 * k)
+    assert abs(ratio - 1) < 0.05  # 20 particles per wavelength
+    assert err[away & x_end].max() <= err[away & middle].max() * (1 + 1e-9) + 1e-12
+    np.testing.assert_allclose(g[away, 1:], 0.0, atol=1e-10 * k)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_laplacian_of_quadratic_in_z_is_exact_at_the_periodic_ends(dim):
+    pos, period, l0 = _periodic_lattice(dim, nz=14)
+    re = 3.1 * l0
+    c = lattice_constants(l0, re, dim)
+    phi = (pos[:, 2] ** 2 + 0.4 * pos[:, 2])[:, None]
+    ip, ix = build_neighbor_csr(pos, re, period=period)
+    everyone = np.ones(len(pos), bool)
+    lap = laplacian(pos, phi, ip, ix, everyone, everyone, re, c.n0, c.lam, dim, period)[:, 0]
+    hi = pos.max(axis=0) + 0.5 * l0
+    away = (pos[:, 2] > re) & (pos[:, 2] < hi[2] - re)
+    if dim == 3:
+        away &= (pos[:, 1] > re) & (pos[:, 1] < hi[1] - re)
+    x_end = (pos[:, 0] < re) | (pos[:, 0] > period[0] - re)
+    assert (away & x_end).sum() > 0
+    # lap(z^2 + 0.4 z) = 2, exact on the lattice, at the ends as in the middle
+    np.testing.assert_allclose(lap[away], 2.0, rtol=1e-10)
+    # and the divergence of u = (0, 0, z) is 1 at the ends as in the middle
+    u = np.column_stack([np.zeros(len(pos)), np.zeros(len(pos)), pos[:, 2]])
+    ld = lattice_constants(l0, 2.1 * l0, dim)
+    ip, ix = build_neighbor_csr(pos, 2.1 * l0, period=period)
+    div = divergence(pos, u, ip, ix, everyone, everyone, 2.1 * l0, ld.n0, dim, period)
+    away_d = (pos[:, 2] > 2.1 * l0) & (pos[:, 2] < hi[2] - 2.1 * l0)
+    if dim == 3:
+        away_d &= (pos[:, 1] > 2.1 * l0) & (pos[:, 1] < hi[1] - 2.1 * l0)
+    np.testing.assert_allclose(div[away_d], 1.0, rtol=1e-10)
