@@ -13,9 +13,16 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
+from ..operators import displacement, resolve_period
+
 
 @nb.njit(parallel=True, cache=True)
-def collide(position, velocity, indptr, indices, moving, distance, restitution, dt):
+def collide(position, velocity, indptr, indices, moving, distance, restitution, dt,
+            period=None):
+    """Collisions of moving particles (module docstring); returns (position, velocity, hits).
+    ``period``: periodic box lengths (m, 0 = open axis), see :mod:`snowmps.operators`; the
+    moved positions are not wrapped (the step does that)."""
+    period = resolve_period(period)
     n = position.shape[0]
     new_velocity = velocity.copy()
     new_position = position.copy()
@@ -29,9 +36,7 @@ def collide(position, velocity, indptr, indices, moving, distance, restitution, 
         uz = 0.0
         for k in range(indptr[i], indptr[i + 1]):
             j = indices[k]
-            dx = position[j, 0] - position[i, 0]
-            dy = position[j, 1] - position[i, 1]
-            dz = position[j, 2] - position[i, 2]
+            dx, dy, dz = displacement(position, i, j, period)
             r2 = dx * dx + dy * dy + dz * dz
             if r2 >= d2 or r2 == 0.0:
                 continue

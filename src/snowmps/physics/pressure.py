@@ -33,19 +33,22 @@ import numba as nb
 import numpy as np
 import scipy.sparse as sp
 
-from ..operators import divergence, gradient_from, weight
+from ..operators import (as_period, displacement, divergence, gradient_from, resolve_period,
+                         weight)
 
 SOURCE_TERMS = ("koshizuka-oka", "tanaka-masunaga")
 
 
 def source_term(name: str, *, position, velocity, number_density, indptr, indices, rows,
-                all_particles, rho, dt, n0, re, dim, relaxation) -> np.ndarray:
-    """Right-hand side S of lap p = S for the named source term (see module docstring)."""
+                all_particles, rho, dt, n0, re, dim, relaxation, period=None) -> np.ndarray:
+    """Right-hand side S of lap p = S for the named source term (see module docstring).
+    ``period``: periodic box lengths (m, 0 = open axis), see :mod:`snowmps.operators`."""
     density_error = (number_density - n0) / n0
     if name == "koshizuka-oka":
         s = -relaxation * rho / dt**2 * density_error
     elif name == "tanaka-masunaga":
-        div = divergence(position, velocity, indptr, indices, rows, all_particles, re, n0, dim)
+        div = divergence(position, velocity, indptr, indices, rows, all_particles, re, n0, dim,
+                         as_period(period))
         s = rho / dt * div - relaxation * rho / dt**2 * density_error
     else:
         raise ValueError(f"unknown pressure source term {name!r}; valid: {', '.join(SOURCE_TERMS)}")
@@ -65,7 +68,7 @@ def _compact_index(has_pressure):
 
 
 @nb.njit(parallel=True, cache=True)
-def _row_counts(position, indptr, indices, has_pressure, dirichlet, index, re):
+def _row_counts(position, indptr, indices, has_pressure, dirichlet, index, re, period):
     n = position.shape[0]
     counts = np.zeros(n, dtype=np.int64)
     for i in nb.prange(n):
@@ -77,9 +80,7 @@ def _row_counts(position, indptr, indices, has_pressure, dirichlet, index, re):
                 j = indices[k]
                 if not has_pressure[j] or dirichlet[j]:
                     continue
-                dx = position[j, 0] - position[i, 0]
-                dy = position[j, 1] - position[i, 1]
-                dz = position[j, 2] - position[i, 2]
+                dx, dy, dz = displacement(position, i, j, period)
                 if dx * dx + dy * dy + dz * dz < re * re:
                     c += 1
         counts[index[i]] = c
@@ -88,7 +89,7 @@ def _row_counts(position, indptr, indices, has_pressure, dirichlet, index, re):
 
 @nb.njit(parallel=True, cache=True)
 def _fill_rows(position, indptr, indices, has_pressure, dirichlet, index, re, diag_extra,
-               dirichlet_diag, a_ptr, a_idx, a_val):
+               dirichlet_diag, a_ptr, a_idx, a_val, period):
     n = position.shape[0]
     for i in nb.prange(n):
         if not has_pressure[i]:
@@ -105,9 +106,7 @@ def _fill_rows(position, indptr, indices, has_pressure, dirichlet, index, re, di
             j = indices[k]
             if not has_pressure[j]:
                 continue
-            dx = position[j, 0] - position[i, 0]
-            dy = position[j, 1] - position[i, 1]
-            dz = position[j, 2] - position[i, 2]
+            dx, dy, dz = displacement(position, i, j, period)
             r = np.sqrt(dx * dx + dy * dy + dz * dz)
             if r >= re:
                 continue
@@ -188,24 +187,27 @@ def _pin_groups(a_ptr, a_idx, ungrounded, number_density_rows):
 
 
 def assemble_ppe(position, indptr, indices, has_pressure, dirichlet, number_density, source,
-                 *, re_lap, n0_lap, lam, dim, compressibility_diag=0.0):
+                 *, re_lap, n0_lap, lam, dim, compressibility_diag=0.0, period=None):
     """Assemble the PPE as CSR over the pressure-carrying particles.
 
     Returns (A, b, rows, dirichlet) where ``rows`` are the particle indices of the matrix rows
     (in particle order) and ``dirichlet`` is the final Dirichlet mask (free surface plus one
     pin per otherwise singular group). Dirichlet rows are ``n0_lap * p_i = 0``.
+    ``period``: periodic box lengths (m, 0 = open axis), see :mod:`snowmps.operators`.
     """
+    period = as_period(period)
     dirichlet = dirichlet & has_pressure
     index, m = _compact_index(has_pressure)
     rows = np.flatnonzero(has_pressure)
     for _attempt in range(2):
-        counts = _row_counts(position, indptr, indices, has_pressure, dirichlet, index, re_lap)
+        counts = _row_counts(position, indptr, indices, has_pressure, dirichlet, index, re_lap,
+                            period)
         a_ptr = np.zeros(m + 1, dtype=np.int64)
         np.cumsum(counts[:m], out=a_ptr[1:])
         a_idx = np.empty(a_ptr[-1], dtype=np.int32)
         a_val = np.empty(a_ptr[-1])
         _fill_rows(position, indptr, indices, has_pressure, dirichlet, index, re_lap,
-                   compressibility_diag, n0_lap, a_ptr, a_idx, a_val)
+                   compressibility_diag, n0_lap, a_ptr, a_idx, a_val, period)
         ungrounded = _ungrounded(a_ptr, a_idx, a_val)
         if not ungrounded.any():
             break
@@ -223,8 +225,9 @@ GRADIENTS = ("koshizuka-oka", "plain")
 
 
 @nb.njit(parallel=True, cache=True)
-def local_minimum_pressure(position, pressure, indptr, indices, has_pressure, re):
+def local_minimum_pressure(position, pressure, indptr, indices, has_pressure, re, period=None):
     """p^_i = min(p_i, min_j p_j) over pressure-carrying neighbours within r_e."""
+    period = resolve_period(period)
     n = position.shape[0]
     out = pressure.copy()
     for i in nb.prange(n):
@@ -235,9 +238,7 @@ def local_minimum_pressure(position, pressure, indptr, indices, has_pressure, re
             j = indices[k]
             if not has_pressure[j] or pressure[j] >= pmin:
                 continue
-            dx = position[j, 0] - position[i, 0]
-            dy = position[j, 1] - position[i, 1]
-            dz = position[j, 2] - position[i, 2]
+            dx, dy, dz = displacement(position, i, j, period)
             if dx * dx + dy * dy + dz * dz < re * re:
                 pmin = pressure[j]
         out[i] = pmin
@@ -245,7 +246,7 @@ def local_minimum_pressure(position, pressure, indptr, indices, has_pressure, re
 
 
 def pressure_gradient(name, position, pressure, indptr, indices, moving, has_pressure, re, n0,
-                      dim):
+                      dim, period=None):
     """Eq. 4 applied to p for moving particles.
 
     ``koshizuka-oka``: p_i in Eq. 4 is replaced by the local minimum p^_i (Koshizuka & Oka
@@ -256,19 +257,23 @@ def pressure_gradient(name, position, pressure, indptr, indices, moving, has_pre
     ``plain``: Eq. 4 itself, d/n0 sum_j (p_j - p_i) r_ij/|r_ij|^2 w_ij. Alone it clumps
     (tensile instability: a still tank blows up within 0.2 s); use it with
     :func:`dynamic_stabilisation` (model option ``dynamic_stabilisation``).
+    ``period``: periodic box lengths (m, 0 = open axis), see :mod:`snowmps.operators`.
     """
+    period = as_period(period)
     if name not in GRADIENTS:
         raise ValueError(f"unknown pressure gradient {name!r}; valid: {', '.join(GRADIENTS)}")
     if name == "plain":
         reference = pressure
     else:
-        reference = local_minimum_pressure(position, pressure, indptr, indices, has_pressure, re)
+        reference = local_minimum_pressure(position, pressure, indptr, indices, has_pressure, re,
+                                           period)
     return gradient_from(position, pressure, reference, indptr, indices, moving, has_pressure,
-                         re, n0, dim)
+                         re, n0, dim, period)
 
 
 @nb.njit(parallel=True, cache=True)
-def dynamic_stabilisation(position, velocity, indptr, indices, moving, distance, relaxation, dt):
+def dynamic_stabilisation(position, velocity, indptr, indices, moving, distance, relaxation, dt,
+                          period=None):
     """Velocity correction after the Dynamic Stabilisation (DS) idea of Tsuruta, Khayyer &
     Gotoh (2013, Comput. Fluids 82:158): a momentum-conserving pair correction that acts only
     on pairs closer than a reference distance. The formula below is this project's, written
@@ -281,7 +286,9 @@ def dynamic_stabilisation(position, velocity, indptr, indices, moving, distance,
     particles the change is split in halves (equal masses), so momentum is conserved; a fixed
     partner (wall, erodible) takes none of it. Pairs are evaluated from the same input
     velocities (Jacobi style), independent of the particle order. Returns the velocity change.
+    ``period``: periodic box lengths (m, 0 = open axis), see :mod:`snowmps.operators`.
     """
+    period = resolve_period(period)
     n = position.shape[0]
     dv = np.zeros((n, 3))
     d2 = distance * distance
@@ -293,9 +300,7 @@ def dynamic_stabilisation(position, velocity, indptr, indices, moving, distance,
         uz = 0.0
         for k in range(indptr[i], indptr[i + 1]):
             j = indices[k]
-            dx = position[j, 0] - position[i, 0]
-            dy = position[j, 1] - position[i, 1]
-            dz = position[j, 2] - position[i, 2]
+            dx, dy, dz = displacement(position, i, j, period)
             r2 = dx * dx + dy * dy + dz * dz
             if r2 >= d2 or r2 == 0.0:
                 continue

@@ -9,13 +9,15 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from ..operators import weight
+from ..operators import displacement, resolve_period, weight
 
 
 @nb.njit(parallel=True, cache=True)
 def predict_velocity(position, velocity, indptr, indices, moving, nu, gravity, dt,
-                     re_lap, n0_lap, lam, dim):
-    """Eq. 10 for moving particles; returns u* (other rows keep their velocity)."""
+                     re_lap, n0_lap, lam, dim, period=None):
+    """Eq. 10 for moving particles; returns u* (other rows keep their velocity).
+    ``period``: periodic box lengths (m, 0 = open axis), see :mod:`snowmps.operators`."""
+    period = resolve_period(period)
     n = position.shape[0]
     out = velocity.copy()
     coef = nu * 2.0 * dim / (lam * n0_lap)
@@ -28,9 +30,7 @@ def predict_velocity(position, velocity, indptr, indices, moving, nu, gravity, d
         if nu > 0.0:
             for k in range(indptr[i], indptr[i + 1]):
                 j = indices[k]
-                dx = position[j, 0] - position[i, 0]
-                dy = position[j, 1] - position[i, 1]
-                dz = position[j, 2] - position[i, 2]
+                dx, dy, dz = displacement(position, i, j, period)
                 r = np.sqrt(dx * dx + dy * dy + dz * dz)
                 if r < re_lap:
                     w = weight(r, re_lap)
