@@ -47,6 +47,11 @@ class MPSModel:
     solver_maxiter: int = 2000
     skin: float = 0.3  # Verlet skin of the neighbour list, in units of l0
     resort_interval: int = 20  # reorder particles by cell every this many list builds
+    # Periodic boundaries (minimum image, docs/numerics.md): along axis k with
+    # periodic_length[k] = L > 0 (m) the domain is [periodic_lo[k], periodic_lo[k] + L) and
+    # wraps; 0 = not periodic. L must be at least 3 x (largest radius + skin).
+    periodic_lo: tuple = (0.0, 0.0, 0.0)  # m
+    periodic_length: tuple = (0.0, 0.0, 0.0)  # m
     lattice_density: LatticeConstants = field(init=False)
     lattice_laplacian: LatticeConstants = field(init=False)
 
@@ -69,6 +74,25 @@ class MPSModel:
             if not 1.0 < getattr(self, name) <= 5.0:
                 raise ValueError(f"{name} must be in (1, 5] l0, got {getattr(self, name)}")
         object.__setattr__(self, "gravity", tuple(float(g) for g in self.gravity))
+        for name in ("periodic_lo", "periodic_length"):
+            value = getattr(self, name)
+            try:
+                value = tuple(float(v) for v in value)
+            except (TypeError, ValueError):
+                raise ValueError(f"{name} must be 3 numbers (m per axis), got {value!r}") from None
+            if len(value) != 3 or not all(np.isfinite(value)):
+                raise ValueError(f"{name} must be 3 finite numbers (m per axis), got {value!r}")
+            object.__setattr__(self, name, value)
+        if any(length < 0.0 for length in self.periodic_length):
+            raise ValueError("periodic_length must be >= 0 m on every axis (0 = not periodic), "
+                             f"got {self.periodic_length}")
+        cutoff = max(self.radius_density, self.radius_laplacian) * self.spacing \
+            + self.skin * self.spacing
+        for k, length in enumerate(self.periodic_length):
+            if length > 0.0 and np.floor(length / cutoff) < 3:
+                raise ValueError(
+                    f"periodic_length[{k}] = {length:g} m is too short: a periodic length must "
+                    f"be at least 3 x (largest radius + skin) = {3 * cutoff:g} m")
         object.__setattr__(self, "lattice_density",
                            lattice_constants(self.spacing, self.re_density, self.dim))
         object.__setattr__(self, "lattice_laplacian",
@@ -94,6 +118,20 @@ class MPSModel:
     @property
     def gravity_vector(self) -> np.ndarray:
         return np.array(self.gravity)
+
+    @property
+    def period(self) -> np.ndarray:
+        """Box length per axis (m) for the kernels' ``period`` argument; 0 = not periodic."""
+        return np.array(self.periodic_length, float)
+
+    @property
+    def periodic_origin(self) -> np.ndarray:
+        """Lower corner of the periodic box (m), as an array (``periodic_lo``)."""
+        return np.array(self.periodic_lo, float)
+
+    @property
+    def is_periodic(self) -> bool:
+        return any(length > 0.0 for length in self.periodic_length)
 
     def stable_dt(self, max_speed: float) -> float:
         """Largest dt allowed by the Courant, gravity and viscous limits and max_dt.

@@ -94,7 +94,7 @@ class Simulation:
             moving = self.state.kind == Kind.MOVING
             # fluid neighbours within r_e: the count output of the number density (Eq. 7)
             _, count = number_density(self.state.position, nb.indptr, nb.indices, moving,
-                                      moving, self.model.re_density)
+                                      moving, self.model.re_density, self.work.period)
             body = count >= max(1, self.model.lattice_density.count // 4)
         value = front_position(self.state, self.case.flow_direction, self.case.front_origin,
                                body)

@@ -7,6 +7,10 @@
     5. solve        preconditioned CG (warm start from the previous pressure)
     6. correction   u' = -dt/rho grad p (Eq. 15, Eq. 4) [+ dynamic stabilisation, Tsuruta et al.
                     2013]; u = u* + u'; r = r* + u' dt (Eqs. 13-14)
+
+With periodic axes (``MPSModel.periodic_length``) every pair kernel gets ``model.period`` and
+works with minimum images, and moving particles are wrapped back into the periodic box after
+every position update (r*, collisions, correction).
 """
 
 from __future__ import annotations
@@ -18,7 +22,7 @@ import numpy as np
 
 from .model import MPSModel
 from .neighbors import NeighborList, cell_order
-from .operators import number_density
+from .operators import number_density, wrap_positions
 from .physics.collision import collide
 from .physics.pressure import (assemble_ppe, dynamic_stabilisation, pressure_gradient,
                                source_term)
@@ -47,6 +51,8 @@ class Workspace:
         self.solver = PressureSolver(model.solver, model.solver_rtol, model.solver_maxiter)
         self.neighbors: NeighborList | None = None
         self.builds = 0
+        self.period = model.period
+        self.lo = model.periodic_origin
 
     def _build(self, state: ParticleState, position: np.ndarray, same_order: bool) -> None:
         m = self.model
@@ -54,7 +60,8 @@ class Workspace:
         rows = state.kind != Kind.DUMMY_WALL
         self.neighbors = NeighborList.build(position, radius, m.skin * m.spacing, rows,
                                             self.builds,
-                                            previous=self.neighbors if same_order else None)
+                                            previous=self.neighbors if same_order else None,
+                                            period=self.period, lo=self.lo)
         self.builds += 1
 
     def prepare(self, state: ParticleState) -> None:
@@ -64,7 +71,8 @@ class Workspace:
         m = self.model
         reorder = self.builds % m.resort_interval == 0
         if reorder:
-            state.permute(cell_order(state.position, max(m.re_density, m.re_laplacian)))
+            state.permute(cell_order(state.position, max(m.re_density, m.re_laplacian),
+                                     self.period, self.lo))
             self.solver.invalidate()
         self._build(state, state.position, same_order=not reorder)
 
@@ -86,6 +94,8 @@ def step(state: ParticleState, model: MPSModel, work: Workspace, dt: float) -> S
         clock = now
 
     d = model.dim
+    period = work.period
+    periodic = bool((period > 0.0).any())
     ld, ll = model.lattice_density, model.lattice_laplacian
     work.prepare(state)
     kind = state.kind
@@ -97,19 +107,23 @@ def step(state: ParticleState, model: MPSModel, work: Workspace, dt: float) -> S
 
     u_star = predict_velocity(state.position, state.velocity, nb.indptr, nb.indices, moving,
                               model.kinematic_viscosity, model.gravity_vector, dt,
-                              model.re_laplacian, ll.n0, ll.lam, d)
+                              model.re_laplacian, ll.n0, ll.lam, d, period)
     r_star = advance_positions(state.position, u_star, moving, dt)
+    if periodic:
+        wrap_positions(r_star, work.lo, period, moving)
     lap("explicit")
     work.refresh(state, r_star)
     nb = work.neighbors
     lap("neighbors")
     r_star, u_star, collisions = collide(r_star, u_star, nb.indptr, nb.indices, moving,
                                          model.collision_distance * model.spacing,
-                                         model.restitution, dt)
+                                         model.restitution, dt, period)
+    if periodic:
+        wrap_positions(r_star, work.lo, period, moving)
     lap("explicit")
 
     n_star, count = number_density(r_star, nb.indptr, nb.indices, has_pressure, everyone,
-                                   model.re_density)
+                                   model.re_density, period)
     surface = detect_free_surface(n_star, count, has_pressure, ld.n0, ld.count,
                                   model.surface_beta, model.surface_beta_count)
     lap("density")
@@ -118,12 +132,12 @@ def step(state: ParticleState, model: MPSModel, work: Workspace, dt: float) -> S
                          number_density=n_star, indptr=nb.indptr, indices=nb.indices,
                          rows=has_pressure, all_particles=everyone, rho=model.density, dt=dt,
                          n0=ld.n0, re=model.re_density, dim=d,
-                         relaxation=model.source_relaxation)
+                         relaxation=model.source_relaxation, period=period)
     kappa_diag = (ll.lam * ll.n0 / (2.0 * d)) * model.density * model.compressibility / dt**2
     a, b, rows, dirichlet = assemble_ppe(r_star, nb.indptr, nb.indices, has_pressure, surface,
                                          n_star, source, re_lap=model.re_laplacian,
                                          n0_lap=ll.n0, lam=ll.lam, dim=d,
-                                         compressibility_diag=kappa_diag)
+                                         compressibility_diag=kappa_diag, period=period)
     lap("assembly")
 
     p_rows, info = work.solver.solve(a, b, state.pressure[rows])
@@ -136,14 +150,16 @@ def step(state: ParticleState, model: MPSModel, work: Workspace, dt: float) -> S
     pressure = np.zeros(state.size)
     pressure[rows] = p_rows
     grad_p = pressure_gradient(model.pressure_gradient, r_star, pressure, nb.indptr, nb.indices,
-                               moving, has_pressure, model.re_density, ld.n0, d)
+                               moving, has_pressure, model.re_density, ld.n0, d, period)
     u_corr = -dt / model.density * grad_p
     if model.dynamic_stabilisation > 0.0:
         u_corr += dynamic_stabilisation(r_star, u_star + u_corr, nb.indptr, nb.indices, moving,
                                         model.dynamic_stabilisation * model.spacing,
-                                        model.ds_relaxation, dt)
+                                        model.ds_relaxation, dt, period)
     state.velocity = u_star + u_corr
     state.position = advance_positions(r_star, u_corr, moving, dt)
+    if periodic:
+        wrap_positions(state.position, work.lo, period, moving)
     state.pressure = pressure
     state.number_density = n_star
     state.free_surface = dirichlet
