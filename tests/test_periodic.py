@@ -12,7 +12,8 @@ from snowmps.operators import (displacement, divergence, gradient, laplacian, la
 from snowmps.physics.collision import collide
 from snowmps.physics.pressure import (assemble_ppe, dynamic_stabilisation,
                                       local_minimum_pressure, pressure_gradient, source_term)
-from snowmps.physics.viscosity import predict_velocity
+from snowmps.physics.rheology import shear_rate
+from snowmps.physics.viscosity import assemble_viscous, predict_velocity
 from snowmps.state import Kind, ParticleState
 from snowmps.timestep import Workspace, step
 
@@ -89,8 +90,18 @@ def _all_kernels(pos, kind, vel, phi, period, l0):
     out["lap"] = laplacian(pos, vel, ip, ix, everyone, everyone, re_lap, ll.n0, ll.lam, 2,
                            period)
     out["div"] = divergence(pos, vel, ip, ix, everyone, everyone, re, ld.n0, 2, period)
-    out["u_star"] = predict_velocity(pos, vel, ip, ix, moving, 1e-2, np.array([0, 0, -9.81]),
-                                     1e-3, re_lap, ll.n0, ll.lam, 2, period)
+    eta = np.where(moving, 10.0 + pos[:, 2], 0.0)  # variable viscosity, Pa s
+    out["u_star"] = predict_velocity(pos, vel, ip, ix, moving, eta, 1000.0,
+                                     np.array([0, 0, -9.81]), 1e-3, re_lap, ll.n0, ll.lam, 2,
+                                     False, period)
+    out["gdot"] = shear_rate(pos, vel, ip, ix, moving, re, ld.n0, 2, period)
+    a, rhs, rows = assemble_viscous(pos, vel, ip, ix, moving, eta, rho=1000.0,
+                                    gravity=np.zeros(3), dt=1e-3, re_lap=re_lap, n0_lap=ll.n0,
+                                    lam=ll.lam, dim=2, period=period)
+    out["viscous_rhs"] = np.zeros_like(vel)
+    out["viscous_rhs"][rows] = rhs
+    out["viscous_diag"] = np.zeros(len(pos))
+    out["viscous_diag"][rows] = a.diagonal()
     r_c, out["u_coll"], out["hits"] = collide(pos, vel, ip, ix, moving, 0.9 * l0, 0.2, 1e-3,
                                               period)
     out["dr_coll"] = r_c - pos
