@@ -66,6 +66,11 @@ def test_bad_parameters_name_the_field(field, value):
         Rheology(**{field: value})
 
 
+def _plain_walls(pos):
+    """wall_depth, gap, beta_max, period for zero-velocity walls, nothing periodic."""
+    return np.zeros(len(pos)), np.full(len(pos), np.inf), 1.0, np.zeros(3)
+
+
 def _lattice(dim, n=9, spacing=0.1):
     pos = lattice_block([0, 0, 0], [n * spacing] * 3, spacing, dim)
     centre = np.argmin(((pos - pos.mean(axis=0)) ** 2).sum(axis=1))
@@ -82,7 +87,7 @@ def test_shear_rate_of_linear_fields(dim):
     rows = np.ones(len(pos), bool)
     shear = np.zeros_like(pos)
     shear[:, 0] = 3.0 * pos[:, 2]  # simple shear u_x = G z: gdot = |G|
-    g = shear_rate(pos, shear, ip, ix, rows, re, n0, dim, np.zeros(3))
+    g = shear_rate(pos, shear, ip, ix, rows, re, n0, dim, *_plain_walls(pos))
     assert g[c] == pytest.approx(3.0, rel=1e-10)
     # a general linear field u = G r: gdot = sqrt(2 D:D), D = (G + G^T) / 2
     grad = np.array([[0.5, -1.0, 2.0], [0.3, 0.2, 0.7], [-1.5, 0.4, -0.7]])
@@ -91,7 +96,7 @@ def test_shear_rate_of_linear_fields(dim):
         grad[:, 1] = 0.0
     u = pos @ grad.T
     d = 0.5 * (grad + grad.T)
-    g = shear_rate(pos, u, ip, ix, rows, re, n0, dim, np.zeros(3))
+    g = shear_rate(pos, u, ip, ix, rows, re, n0, dim, *_plain_walls(pos))
     assert g[c] == pytest.approx(np.sqrt(2.0 * (d * d).sum()), rel=1e-10)
 
 
@@ -117,7 +122,7 @@ def test_implicit_viscous_step_matches_explicit_for_small_dt_and_is_stable_for_l
         assert abs(a - a.T).max() < 1e-12 * abs(a).max()
         implicit = spla.spsolve(a.tocsc(), rhs[:, 0])
         explicit = predict_velocity(pos, u, ip, ix, moving, eta, rho, g, dt, 3.1 * l0,
-                                    lat.n0, lat.lam, dim, False, np.zeros(3))[rows, 0]
+                                    lat.n0, lat.lam, dim, False, *_plain_walls(pos))[rows, 0]
         errors.append(np.abs(implicit - explicit).max())
     assert errors[0] / errors[1] == pytest.approx(4.0, rel=0.1)  # O(dt^2)
     big = 1000 * limit
@@ -130,7 +135,7 @@ def test_implicit_viscous_step_matches_explicit_for_small_dt_and_is_stable_for_l
     a, rhs, rows = assemble_viscous(pos, wave, ip, ix, moving, eta, dt=20 * limit, **common)
     assert np.abs(spla.spsolve(a.tocsc(), rhs[:, 0])).max() < 0.5
     explicit = predict_velocity(pos, wave, ip, ix, moving, eta, rho, g, 20 * limit, 3.1 * l0,
-                                lat.n0, lat.lam, dim, False, np.zeros(3))
+                                lat.n0, lat.lam, dim, False, *_plain_walls(pos))
     assert np.abs(explicit[rows, 0]).max() > 2.0
 
 

@@ -45,10 +45,12 @@ def lattice_block(lo, hi, spacing: float, dim: int) -> np.ndarray:
 
 
 def tank_walls(lo, hi, spacing: float, dim: int, layers: int, inner_layers: int = 1,
-               open_top: bool = True):
+               open_top: bool = True, with_depth: bool = False):
     """Walls around the box [lo, hi]: positions and kinds, ``layers`` thick.
 
-    The top is open when ``open_top``: side walls then end at hi[2].
+    The top is open when ``open_top``: side walls then end at hi[2]. With ``with_depth`` a
+    third array gives each wall particle's distance (m) to the box, the wall depth the
+    mirrored no-slip condition needs (physics/viscosity.py).
     """
     if not 1 <= inner_layers <= layers:
         raise ValueError("need 1 <= inner_layers <= layers")
@@ -72,6 +74,11 @@ def tank_walls(lo, hi, spacing: float, dim: int, layers: int, inner_layers: int 
     keep = depth >= 1
     pts, depth = pts[keep], depth[keep]
     kind = np.where(depth <= inner_layers, Kind.INNER_WALL, Kind.DUMMY_WALL).astype(np.int8)
+    if with_depth:
+        gap = np.maximum(lo - pts, 0.0) + np.maximum(pts - hi, 0.0)
+        if dim == 2:
+            gap[:, 1] = 0.0
+        return pts, kind, np.sqrt((gap**2).sum(axis=1))
     return pts, kind
 
 
@@ -79,11 +86,11 @@ def periodic_slab_walls(x_length: float, y_width: float, z_face: float, spacing:
                         layers: int, inner_layers: int, below: bool = True):
     """Wall layers under (``below``) or over the plane z = ``z_face``, spanning exactly
     [0, x_length) x [0, y_width): a bed (or lid) that continues seamlessly across periodic
-    boundaries in x (and y). Returns positions and kinds, innermost layers first."""
+    boundaries in x (and y). Returns positions, kinds and depths below the face (m)."""
     t = layers * spacing
     lo = [0.0, 0.0, z_face - t] if below else [0.0, 0.0, z_face]
     hi = [x_length, y_width, z_face] if below else [x_length, y_width, z_face + t]
     pts = lattice_block(lo, hi, spacing, dim)
     depth = np.round(np.abs(pts[:, 2] - z_face) / spacing + 0.5)
     kind = np.where(depth <= inner_layers, Kind.INNER_WALL, Kind.DUMMY_WALL).astype(np.int8)
-    return pts, kind
+    return pts, kind, np.abs(pts[:, 2] - z_face)

@@ -26,7 +26,9 @@ class MPSModel:
     rheology: Rheology = field(default_factory=Rheology)  # eta' of Eq. 22 (physics/rheology)
     # explicit, implicit, or auto: explicit while dt <= D l0^2 / nu'_max, else implicit
     viscous_scheme: str = "auto"
-    viscosity_mean: str = "arithmetic"  # pair viscosity eta_ij (physics/viscosity.py)
+    viscosity_mean: str = "midpoint"  # pair viscosity eta_ij (physics/viscosity.py)
+    # mirrored no-slip walls (Morris et al. 1997): cap of beta = 1 + d_wall / d_fluid; 1 = off
+    wall_mirror_beta_max: float = 6.0
     viscous_solver: str = "amg-cg"
     viscous_rtol: float = 1e-8
     gravity: tuple = (0.0, 0.0, -9.81)  # m/s^2
@@ -78,6 +80,9 @@ class MPSModel:
         if self.viscous_scheme not in VISCOUS_SCHEMES:
             raise ValueError(f"viscous_scheme must be one of {VISCOUS_SCHEMES}, "
                              f"got {self.viscous_scheme!r}")
+        if not self.wall_mirror_beta_max >= 1.0:
+            raise ValueError("wall_mirror_beta_max must be >= 1 (1 = plain zero-velocity walls), "
+                             f"got {self.wall_mirror_beta_max}")
         if self.viscosity_mean not in PAIR_MEANS:
             raise ValueError(f"viscosity_mean must be one of {PAIR_MEANS}, "
                              f"got {self.viscosity_mean!r}")
@@ -125,6 +130,11 @@ class MPSModel:
     @property
     def re_laplacian(self) -> float:
         return self.radius_laplacian * self.spacing
+
+    @property
+    def law_parameters(self) -> np.ndarray:
+        """The rheology's kernel parameters (physics/rheology.law_viscosity), eta = rho nu."""
+        return self.rheology.law_parameters(self.dynamic_viscosity)
 
     @property
     def dynamic_viscosity(self) -> float:

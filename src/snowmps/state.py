@@ -30,7 +30,7 @@ class Kind(IntEnum):
 
 KIND_NAMES = {k: k.name.lower() for k in Kind}
 PER_PARTICLE_SCALARS = ("pressure", "number_density", "particle_id", "free_surface",
-                        "shear_rate", "viscosity")
+                        "shear_rate", "viscosity", "wall_depth")
 
 
 @dataclass
@@ -50,6 +50,8 @@ class ParticleState:
     free_surface: np.ndarray = field(default=None)  # (N,) bool, Eq. 19 (+ neighbour count)
     shear_rate: np.ndarray = field(default=None)  # (N,) 1/s, sqrt(2 D:D) of the last step
     viscosity: np.ndarray = field(default=None)  # (N,) Pa s, eta' of Eq. 22 of the last step
+    wall_depth: np.ndarray = field(default=None)  # (N,) m, wall particle's depth below the
+    # wall face (0 = unknown or not a wall): the mirrored no-slip condition uses it
 
     def __post_init__(self) -> None:
         n = len(self.kind)
@@ -59,6 +61,8 @@ class ParticleState:
             self.shear_rate = np.zeros(n)
         if self.viscosity is None:
             self.viscosity = np.zeros(n)
+        if self.wall_depth is None:
+            self.wall_depth = np.zeros(n)
         for name in ("position", "velocity"):
             if getattr(self, name).shape != (n, 3):
                 raise ValueError(f"{name} must have shape ({n}, 3)")
@@ -67,10 +71,12 @@ class ParticleState:
                 raise ValueError(f"{name} must have shape ({n},)")
 
     @classmethod
-    def from_positions(cls, position: np.ndarray, kind: np.ndarray) -> "ParticleState":
+    def from_positions(cls, position: np.ndarray, kind: np.ndarray,
+                       wall_depth: np.ndarray | None = None) -> "ParticleState":
         position = np.ascontiguousarray(position, dtype=np.float64)
         n = position.shape[0]
         return cls(
+            wall_depth=None if wall_depth is None else np.ascontiguousarray(wall_depth, float),
             position=position,
             velocity=np.zeros((n, 3)),
             pressure=np.zeros(n),

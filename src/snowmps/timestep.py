@@ -32,6 +32,7 @@ from .physics.surface import detect_free_surface
 from .physics.rheology import shear_rate
 from .physics.viscosity import (advance_positions, assemble_viscous, explicit_limit,
                                 predict_velocity)
+from .physics.walls import wall_gap
 from .solvers.linear import PressureSolver, SolveInfo
 from .state import Kind, ParticleState
 
@@ -114,19 +115,23 @@ def step(state: ParticleState, model: MPSModel, work: Workspace, dt: float) -> S
     nb = work.neighbors
     lap("neighbors")
 
-    gdot, eta = effective_viscosity(state, model, nb, moving)
+    gap = wall_gap(state.position, nb.indptr, nb.indices, moving, state.wall_depth, period)
+    gdot, eta = effective_viscosity(state, model, nb, moving, gap)
     state.shear_rate, state.viscosity = gdot, eta
     lap("rheology")
     viscous = None
     if _use_implicit(model, dt, eta, moving):
-        u_star, viscous = implicit_viscous_velocity(state, model, work, nb, moving, eta, dt)
+        u_star, viscous = implicit_viscous_velocity(state, model, work, nb, moving, eta, gap,
+                                                    dt)
         seconds["viscous_solve"] += viscous.setup_seconds + viscous.solve_seconds
         clock = time.perf_counter()
     else:
         u_star = predict_velocity(state.position, state.velocity, nb.indptr, nb.indices, moving,
                                   eta, model.density, model.gravity_vector, dt,
                                   model.re_laplacian, ll.n0, ll.lam, d,
-                                  model.viscosity_mean == "harmonic", period)
+                                  model.viscosity_mean == "midpoint", gdot, state.pressure,
+                                  model.law_parameters, state.wall_depth, gap,
+                                  model.wall_mirror_beta_max, period)
     r_star = advance_positions(state.position, u_star, moving, dt)
     if periodic:
         wrap_positions(r_star, work.lo, period, moving)
@@ -187,14 +192,15 @@ def step(state: ParticleState, model: MPSModel, work: Workspace, dt: float) -> S
 
 
 def effective_viscosity(state: ParticleState, model: MPSModel, nb: NeighborList,
-                        moving: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                        moving: np.ndarray, gap: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Shear rate (1/s) and eta' (Pa s) per particle at the start of the step (Eq. 22 with the
     pressure of the previous step in tau0). Fixed particles get eta' = 0 (unused)."""
     eta0 = model.dynamic_viscosity
     if model.rheology.is_newtonian:
         return np.zeros(state.size), np.where(moving, eta0, 0.0)
     gdot = shear_rate(state.position, state.velocity, nb.indptr, nb.indices, moving,
-                      model.re_density, model.lattice_density.n0, model.dim, model.period)
+                      model.re_density, model.lattice_density.n0, model.dim, state.wall_depth,
+                      gap, model.wall_mirror_beta_max, model.period)
     eta = model.rheology.viscosity(gdot, state.pressure, eta0)
     eta[~moving] = 0.0
     return gdot, eta
@@ -207,7 +213,7 @@ def _use_implicit(model: MPSModel, dt: float, eta: np.ndarray, moving: np.ndarra
     return dt > explicit_limit(eta_max, model.density, model.spacing, model.diffusion_number)
 
 
-def implicit_viscous_velocity(state, model, work, nb, moving, eta, dt):
+def implicit_viscous_velocity(state, model, work, nb, moving, eta, gap, dt):
     """Backward-Euler viscous step: one SPD system, solved for each velocity component with the
     previous velocity as the first guess. Returns (u*, SolveInfo summed over components)."""
     ll = model.lattice_laplacian
@@ -215,8 +221,10 @@ def implicit_viscous_velocity(state, model, work, nb, moving, eta, dt):
                                     moving, eta, rho=model.density,
                                     gravity=model.gravity_vector, dt=dt,
                                     re_lap=model.re_laplacian, n0_lap=ll.n0, lam=ll.lam,
-                                    dim=model.dim, harmonic=model.viscosity_mean == "harmonic",
-                                    period=model.period)
+                                    dim=model.dim, pair_mean=model.viscosity_mean,
+                                    shear_rate=state.shear_rate, pressure=state.pressure,
+                                    law=model.law_parameters, wall_depth=state.wall_depth, gap=gap,
+                                    beta_max=model.wall_mirror_beta_max, period=model.period)
     u_star = state.velocity.copy()
     total = SolveInfo(0, 0.0, True, 0.0, 0.0, False)
     components = (0, 2) if model.dim == 2 else (0, 1, 2)

@@ -35,7 +35,8 @@ PERIOD_CELLS = 12  # channel length in l0: the neighbour search needs >= 3 cells
 def _state(fluid, walls):
     pos = np.vstack([fluid] + [w[0] for w in walls])
     kind = np.concatenate([np.full(len(fluid), Kind.MOVING, np.int8)] + [w[1] for w in walls])
-    return ParticleState.from_positions(pos, kind)
+    depth = np.concatenate([np.zeros(len(fluid))] + [w[2] for w in walls])
+    return ParticleState.from_positions(pos, kind, depth)
 
 
 def _periodic_box(model_kw, spacing, dim, length):

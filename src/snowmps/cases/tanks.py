@@ -29,10 +29,11 @@ def snap(length: float, spacing: float, name: str) -> float:
     return n * spacing
 
 
-def _state(fluid, walls, wall_kind):
+def _state(fluid, walls, wall_kind, wall_depth):
     pos = np.vstack([fluid, walls])
     kind = np.concatenate([np.full(len(fluid), Kind.MOVING, np.int8), wall_kind])
-    return ParticleState.from_positions(pos, kind)
+    depth = np.concatenate([np.zeros(len(fluid)), wall_depth])
+    return ParticleState.from_positions(pos, kind, depth)
 
 
 def hydrostatic(dim: int = 2, spacing: float = 0.02, height: float = 0.5, width: float = 0.5, freeboard: float = 3.0,
@@ -44,12 +45,12 @@ def hydrostatic(dim: int = 2, spacing: float = 0.02, height: float = 0.5, width:
     height = snap(height, spacing, "height")
     width = snap(width, spacing, "width")
     fluid = lattice_block([0, 0, 0], [width, width, height], spacing, dim)
-    walls, wall_kind = tank_walls([0, 0, 0], [width, width, height + freeboard * spacing], spacing,
-                                  dim, layers, inner)
+    walls, wall_kind, wall_depth = tank_walls([0, 0, 0], [width, width, height + freeboard * spacing],
+                                              spacing, dim, layers, inner, with_depth=True)
     return Case(
         name="hydrostatic",
         description=f"{dim}D still water {height} m deep in a {width} m tank",
-        model=model, state=_state(fluid, walls, wall_kind), end_time=end_time,
+        model=model, state=_state(fluid, walls, wall_kind, wall_depth), end_time=end_time,
         output_interval=end_time / 20,
         parameters=dict(height=height, width=width, wall_layers=layers),
     )
@@ -74,11 +75,12 @@ def dam_break(dim: int = 2, spacing: float = 0.01, a: float = DAM_BREAK_A,
     length = snap(tank_length_factor * a, spacing, "tank length")
     tank_height = snap(2.5 * a, spacing, "tank height")
     fluid = lattice_block([0, 0, 0], [a, width, 2 * a], spacing, dim)
-    walls, wall_kind = tank_walls([0, 0, 0], [length, width, tank_height], spacing, dim, layers, inner)
+    walls, wall_kind, wall_depth = tank_walls([0, 0, 0], [length, width, tank_height], spacing,
+                                              dim, layers, inner, with_depth=True)
     return Case(
         name="dam-break",
         description=f"{dim}D dam break, water column {a} m x {2 * a} m in a {length} m tank",
-        model=model, state=_state(fluid, walls, wall_kind), end_time=end_time,
+        model=model, state=_state(fluid, walls, wall_kind, wall_depth), end_time=end_time,
         output_interval=0.02,
         parameters=dict(a=a, tank_length=length, width=width, tank_height=tank_height,
                         wall_layers=layers),

@@ -8,7 +8,8 @@ from pathlib import Path
 
 COLUMNS = ("step", "time_s", "dt_s", "moving", "inner_wall", "dummy_wall", "erodible",
            "kinetic_energy_J", "max_speed_m_s", "front_m", "free_surface", "collisions",
-           "solve_iterations", "solve_residual", "wall_seconds")
+           "solve_iterations", "solve_residual", "viscous_iterations", "max_viscosity_Pa_s",
+           "wall_seconds")
 
 
 class TimeseriesWriter:

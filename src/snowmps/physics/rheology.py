@@ -32,6 +32,7 @@ import numba as nb
 import numpy as np
 
 from ..operators import displacement, weight
+from .walls import wall_factor
 
 RHEOLOGIES = ("newtonian", "bingham", "bingham_dilatant")
 
@@ -86,10 +87,17 @@ class Rheology:
         pressure = np.ascontiguousarray(pressure, dtype=np.float64)
         if self.name == "newtonian":
             return np.full(shear_rate.shape, float(eta))
+        return effective_viscosity(shear_rate, pressure, self.law_parameters(eta))
+
+    def law_parameters(self, eta: float) -> np.ndarray:
+        """(eta, c, tan phi, m, gdot0, k) for the kernels: gdot0 = inf without a dilatant
+        branch, k = -1 when derived from continuity; c = phi = 0 for ``newtonian``."""
+        if self.name == "newtonian":
+            return np.array([float(eta), 0.0, 0.0, 1.0, np.inf, -1.0])
         gdot0 = self.switching_shear_rate if self.name == "bingham_dilatant" else np.inf
         k = -1.0 if self.dilatant_coefficient is None else float(self.dilatant_coefficient)
-        return effective_viscosity(shear_rate, pressure, float(eta), self.adhesive_force,
-                                   self.tan_phi, self.stress_growth, gdot0, k)
+        return np.array([float(eta), self.adhesive_force, self.tan_phi, self.stress_growth,
+                         gdot0, k])
 
     def stress(self, shear_rate, pressure, eta: float) -> np.ndarray:
         """tau = eta' gdot (Pa): the constitutive law of Fig. 4."""
@@ -105,31 +113,37 @@ def _bingham(gdot, eta, tau0, m):
     return eta - tau0 * math.expm1(-m * gdot) / gdot
 
 
-@nb.njit(parallel=True, cache=True)
-def effective_viscosity(shear_rate, pressure, eta, cohesion, tan_phi, m, gdot0, k):
-    """Eq. 22 per particle with tau0 = c + max(p, 0) tan(phi).
+@nb.njit(inline="always")
+def law_viscosity(gdot, pressure, law):
+    """Eq. 22 for one state, with tau0 = c + max(p, 0) tan(phi); ``law`` is
+    :meth:`Rheology.law_parameters`: (eta, c, tan phi, m, gdot0, k). ``gdot0 = inf`` gives the
+    Bingham-only law; ``k < 0`` derives k from continuity of the stress at gdot0."""
+    eta, cohesion, tan_phi, m, gdot0, k = law[0], law[1], law[2], law[3], law[4], law[5]
+    tau0 = cohesion + max(pressure, 0.0) * tan_phi
+    g = abs(gdot)
+    if g <= gdot0:
+        return _bingham(g, eta, tau0, m)
+    if k < 0.0:
+        k = _bingham(gdot0, eta, tau0, m) / gdot0
+    return k * g
 
-    ``gdot0 = inf`` gives the Bingham-only law; ``k < 0`` derives k per particle from
-    continuity of the stress at gdot0."""
+
+@nb.njit(parallel=True, cache=True)
+def effective_viscosity(shear_rate, pressure, law):
+    """Eq. 22 per particle (``law`` as in :func:`law_viscosity`)."""
     n = shear_rate.shape[0]
     out = np.empty(n)
     for i in nb.prange(n):
-        tau0 = cohesion + max(pressure[i], 0.0) * tan_phi
-        g = abs(shear_rate[i])
-        if g <= gdot0:
-            out[i] = _bingham(g, eta, tau0, m)
-        else:
-            kk = k
-            if kk < 0.0:
-                kk = _bingham(gdot0, eta, tau0, m) / gdot0
-            out[i] = kk * g
+        out[i] = law_viscosity(shear_rate[i], pressure[i], law)
     return out
 
 
 @nb.njit(parallel=True, cache=True)
-def shear_rate(position, velocity, indptr, indices, rows, re, n0, dim, period):
+def shear_rate(position, velocity, indptr, indices, rows, re, n0, dim, wall_depth, gap,
+               beta_max, period):
     """gdot_i = sqrt(2 D:D) with grad u from Eq. 4 (every neighbour within r_e counts; wall
-    particles carry their own, normally zero, velocity, which gives the no-slip shear)."""
+    particles with a depth carry the mirrored no-slip velocity of physics/viscosity.py, others
+    their own, normally zero, velocity)."""
     n = position.shape[0]
     out = np.zeros(n)
     for i in nb.prange(n):
@@ -145,9 +159,10 @@ def shear_rate(position, velocity, indptr, indices, rows, re, n0, dim, period):
             if r >= re:
                 continue
             f = weight(r, re) / r2
-            ux = (velocity[j, 0] - velocity[i, 0]) * f
-            uy = (velocity[j, 1] - velocity[i, 1]) * f
-            uz = (velocity[j, 2] - velocity[i, 2]) * f
+            b = wall_factor(gap[i], wall_depth[j], beta_max)
+            ux = (velocity[j, 0] - b * velocity[i, 0]) * f
+            uy = (velocity[j, 1] - b * velocity[i, 1]) * f
+            uz = (velocity[j, 2] - b * velocity[i, 2]) * f
             gxx += ux * dx
             gxy += ux * dy
             gxz += ux * dz

@@ -6,20 +6,23 @@ of Eq. 9 is discretised with the Laplacian of Eq. 5 and a pairwise viscosity,
     (1/rho) div(eta' grad u)_i ~= 2d / (lambda n0 rho) sum_j eta_ij (u_j - u_i) w(r_ij),
 
 the usual MPS form for non-Newtonian flow (Shakibaeinia & Jin 2011). Between moving
-particles eta_ij is a mean (``PAIR_MEANS``):
+particles eta_ij is (``PAIR_MEANS``, docs/rheology.md):
 
-arithmetic (default)  (eta_i + eta_j) / 2: the value at the pair's midpoint when eta' varies
-                      linearly, as tau0 = c + p tan(phi) does with depth. At a free surface the
-                      particle's pressure is the Dirichlet p = 0 although the true pressure at
-                      its centre is rho g l0/2; the arithmetic mean with the particle below
-                      restores the yield stress at the interface between them, the harmonic
-                      mean takes the smaller value and lets the top layer slide over the
-                      layer below on a slope flatter than phi (docs/rheology.md).
-harmonic              2 eta_i eta_j / (eta_i + eta_j): two layers in series, right for a sharp
-                      jump of a material property.
+midpoint (default)  eta'(gdot_ij, p_ij), the law (Eq. 22) at the pair's mean shear rate and
+                    pressure: the material between the two particles. At a free surface,
+                    where the Dirichlet p = 0 understates the top particles' pressure, the
+                    mean pressure restores the yield stress of the interface below them; at
+                    a plug's edge the mean shear rate keeps the plug's near-rigid viscosity
+                    (eta + m tau0) from reaching into the sheared layer.
+harmonic            2 eta_i eta_j / (eta_i + eta_j) of the particles' own eta' (layers in
+                    series).
 
-Against a fixed particle (wall, erodible) eta_ij = eta_i, and the fixed particle's velocity,
-normally 0, gives the no-slip condition. For constant eta this is Eq. 10 exactly.
+The arithmetic mean of the particles' eta' is not offered: measured on Bingham Poiseuille flow
+at H = 10 l0 it lets the plug's viscosity clamp the sheared layers within r_e,lap, and the
+whole channel moves as a plug (L2 error 92 %).
+
+Against a fixed particle (wall, erodible) eta_ij = eta_i, and no-slip walls carry the
+mirrored velocity of physics/walls.py. For constant eta and plain walls this is Eq. 10.
 
 Two schemes share the discretisation:
 
@@ -37,18 +40,20 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..operators import displacement, weight
+from .rheology import law_viscosity
+from .walls import wall_factor
 
 VISCOUS_SCHEMES = ("auto", "explicit", "implicit")
-PAIR_MEANS = ("arithmetic", "harmonic")
+PAIR_MEANS = ("midpoint", "harmonic")
 
 
 @nb.njit(inline="always")
-def _pair_viscosity(eta, i, j, moving_j, harmonic):
+def _pair_viscosity(eta, i, j, moving_j, midpoint, gdot, pressure, law):
     if not moving_j:
         return eta[i]
+    if midpoint:
+        return law_viscosity(0.5 * (gdot[i] + gdot[j]), 0.5 * (pressure[i] + pressure[j]), law)
     s = eta[i] + eta[j]
-    if not harmonic:
-        return 0.5 * s
     if s <= 0.0:
         return 0.0
     return 2.0 * eta[i] * eta[j] / s
@@ -56,9 +61,11 @@ def _pair_viscosity(eta, i, j, moving_j, harmonic):
 
 @nb.njit(parallel=True, cache=True)
 def predict_velocity(position, velocity, indptr, indices, moving, eta, rho, gravity, dt,
-                     re_lap, n0_lap, lam, dim, harmonic, period):
-    """Explicit Eq. 10 with a per-particle viscosity eta (Pa s); returns u* (rows of fixed
-    particles keep their velocity)."""
+                     re_lap, n0_lap, lam, dim, midpoint, gdot, pressure, law, wall_depth, gap,
+                     beta_max, period):
+    """Explicit Eq. 10 with a per-particle viscosity eta (Pa s) and the pair viscosity of
+    ``midpoint`` (else harmonic; gdot, pressure, law as in physics/rheology.py); returns u*
+    (rows of fixed particles keep their velocity)."""
     n = position.shape[0]
     out = velocity.copy()
     coef = 2.0 * dim / (lam * n0_lap * rho)
@@ -74,10 +81,11 @@ def predict_velocity(position, velocity, indptr, indices, moving, eta, rho, grav
                 dx, dy, dz = displacement(position, i, j, period)
                 r = np.sqrt(dx * dx + dy * dy + dz * dz)
                 if r < re_lap:
-                    f = weight(r, re_lap) * _pair_viscosity(eta, i, j, moving[j], harmonic)
-                    lx += (velocity[j, 0] - velocity[i, 0]) * f
-                    ly += (velocity[j, 1] - velocity[i, 1]) * f
-                    lz += (velocity[j, 2] - velocity[i, 2]) * f
+                    f = weight(r, re_lap) * _pair_viscosity(eta, i, j, moving[j], midpoint, gdot, pressure, law)
+                    b = 1.0 if moving[j] else wall_factor(gap[i], wall_depth[j], beta_max)
+                    lx += (velocity[j, 0] - b * velocity[i, 0]) * f
+                    ly += (velocity[j, 1] - b * velocity[i, 1]) * f
+                    lz += (velocity[j, 2] - b * velocity[i, 2]) * f
         out[i, 0] = velocity[i, 0] + (coef * lx + gravity[0]) * dt
         out[i, 1] = velocity[i, 1] + (coef * ly + gravity[1]) * dt
         out[i, 2] = velocity[i, 2] + (coef * lz + gravity[2]) * dt
@@ -105,7 +113,8 @@ def _viscous_row_counts(position, indptr, indices, moving, index, re_lap, period
 
 @nb.njit(parallel=True, cache=True)
 def _viscous_fill(position, velocity, indptr, indices, moving, index, eta, scale, gravity, dt,
-                  re_lap, harmonic, period, a_ptr, a_idx, a_val, rhs):
+                  re_lap, midpoint, gdot, pressure, law, wall_depth, gap, beta_max, period,
+                  a_ptr, a_idx, a_val, rhs):
     n = position.shape[0]
     for i in nb.prange(n):
         if not moving[i]:
@@ -123,13 +132,14 @@ def _viscous_fill(position, velocity, indptr, indices, moving, index, eta, scale
             r = np.sqrt(dx * dx + dy * dy + dz * dz)
             if r >= re_lap:
                 continue
-            c = scale * weight(r, re_lap) * _pair_viscosity(eta, i, j, moving[j], harmonic)
-            diag += c
+            c = scale * weight(r, re_lap) * _pair_viscosity(eta, i, j, moving[j], midpoint, gdot, pressure, law)
             if moving[j]:
+                diag += c
                 a_idx[q] = index[j]
                 a_val[q] = -c
                 q += 1
             else:  # fixed particle: known velocity on the right-hand side
+                diag += c * wall_factor(gap[i], wall_depth[j], beta_max)
                 bx += c * velocity[j, 0]
                 by += c * velocity[j, 1]
                 bz += c * velocity[j, 2]
@@ -141,8 +151,11 @@ def _viscous_fill(position, velocity, indptr, indices, moving, index, eta, scale
 
 
 def assemble_viscous(position, velocity, indptr, indices, moving, eta, *, rho, gravity, dt,
-                     re_lap, n0_lap, lam, dim, harmonic=False, period=None):
-    """Backward-Euler viscous system over the moving particles.
+                     re_lap, n0_lap, lam, dim, pair_mean="harmonic", shear_rate=None,
+                     pressure=None, law=None, wall_depth=None, gap=None, beta_max=1.0,
+                     period=None):
+    """Backward-Euler viscous system over the moving particles (``pair_mean`` "midpoint"
+    needs the particles' shear rate and pressure and the law's parameters).
 
     Row i: u*_i + dt/rho * 2d/(lambda n0) sum_j eta_ij w_ij (u*_i - u*_j) = u_i + dt g, with
     fixed neighbours' velocities moved to the right-hand side. Returns (A, rhs, rows): A is
@@ -150,6 +163,17 @@ def assemble_viscous(position, velocity, indptr, indices, moving, eta, *, rho, g
     indices of the matrix rows.
     """
     period = np.zeros(3) if period is None else np.asarray(period, float)
+    n = len(moving)
+    wall_depth = np.zeros(n) if wall_depth is None else wall_depth
+    gap = np.full(n, np.inf) if gap is None else gap
+    if pair_mean not in PAIR_MEANS:
+        raise ValueError(f"pair_mean must be one of {PAIR_MEANS}, got {pair_mean!r}")
+    midpoint = pair_mean == "midpoint"
+    if midpoint and (shear_rate is None or pressure is None or law is None):
+        raise ValueError("the midpoint pair viscosity needs shear_rate, pressure and law")
+    gdot = np.zeros(n) if shear_rate is None else shear_rate
+    pressure = np.zeros(n) if pressure is None else pressure
+    law = np.array([0.0, 0.0, 0.0, 1.0, np.inf, -1.0]) if law is None else law
     rows = np.flatnonzero(moving)
     index = np.full(len(moving), -1, dtype=np.int64)
     index[rows] = np.arange(len(rows))
@@ -162,7 +186,8 @@ def assemble_viscous(position, velocity, indptr, indices, moving, eta, *, rho, g
     rhs = np.empty((m, 3))
     scale = dt * 2.0 * dim / (lam * n0_lap * rho)
     _viscous_fill(position, velocity, indptr, indices, moving, index, eta, scale,
-                  np.asarray(gravity, float), dt, re_lap, bool(harmonic), period, a_ptr, a_idx, a_val, rhs)
+                  np.asarray(gravity, float), dt, re_lap, midpoint, gdot, pressure, law,
+                  wall_depth, gap, float(beta_max), period, a_ptr, a_idx, a_val, rhs)
     a = sp.csr_matrix((a_val, a_idx, a_ptr), shape=(m, m))
     a.has_sorted_indices = False
     return a, rhs, rows
