@@ -64,6 +64,27 @@ def test_model_periodic_fields():
     MPSModel(dim=2, spacing=0.01, periodic_length=(0.103, 0, 0))
 
 
+def test_open_period_forms_agree(rng):
+    """period omitted, None and zeros(3) (the kernels' two compiled paths) give one answer."""
+    pos, kind, _, l0 = _disordered(rng)
+    vel = rng.normal(size=pos.shape) * [1, 0, 1]
+    phi = rng.normal(size=len(pos))
+    ip, ix = build_neighbor_csr(pos, 3.4 * l0)
+    ip0, ix0 = build_neighbor_csr(pos, 3.4 * l0, period=np.zeros(3))
+    assert np.array_equal(ip, ip0) and np.array_equal(ix, ix0)
+    everyone = np.ones(len(pos), bool)
+    c = lattice_constants(l0, 3.1 * l0, 2)
+    args = (pos, vel, ip, ix, everyone, everyone, 3.1 * l0, c.n0, c.lam, 2)
+    ref = laplacian(*args)
+    assert np.array_equal(laplacian(*args, None), ref)
+    assert np.array_equal(laplacian(*args, np.zeros(3)), ref)
+    nd = number_density(pos, ip, ix, everyone, everyone, 2.1 * l0)[0]
+    assert np.array_equal(number_density(pos, ip, ix, everyone, everyone, 2.1 * l0, None)[0], nd)
+    assert np.array_equal(gradient(pos, phi, ip, ix, everyone, everyone, 2.1 * l0, 1.0, 2),
+                          gradient(pos, phi, ip, ix, everyone, everyone, 2.1 * l0, 1.0, 2,
+                                   np.zeros(3)))
+
+
 def _disordered(rng, l0=0.1, nx=16, nz=8):
     """A noisy 2D lattice [0, nx l0) x [0, nz l0), periodic in x; the bottom two rows fixed."""
     pos = lattice_block([0, 0, 0], [nx * l0, 0, nz * l0], l0, 2)

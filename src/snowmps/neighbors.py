@@ -25,6 +25,14 @@ import numpy as np
 from .operators import as_period, displacement, wrap
 
 
+@nb.njit(inline="always")
+def _is_periodic(period, k):
+    """Axis k periodic? ``period`` is a float64[3] or ``None`` (compiled to False)."""
+    if period is None:
+        return False
+    return period[k] > 0.0
+
+
 @nb.njit(cache=True)
 def _cell_coordinates(position, origin, cell_size, shape, period):
     """Flat cell index per particle. Off a periodic axis coordinates are clamped to the grid;
@@ -36,7 +44,7 @@ def _cell_coordinates(position, origin, cell_size, shape, period):
     for i in range(n):
         for k in range(3):
             ck = int(np.floor((position[i, k] - origin[k]) / cell_size[k]))
-            if period[k] > 0.0:
+            if _is_periodic(period, k):
                 ck = ck % shape[k]
             else:
                 ck = min(max(ck, 0), shape[k] - 1)
@@ -96,15 +104,18 @@ def _fill_pairs(position, row_mask, cell, cell_start, order, shape, cutoff2, sta
         k = 0
         cap = capacity[i]
         base = start[i]
-        x0, x1 = _cell_range(cx, shape[0], period[0] > 0.0)
-        y0, y1 = _cell_range(cy, shape[1], period[1] > 0.0)
-        z0, z1 = _cell_range(cz, shape[2], period[2] > 0.0)
+        px = _is_periodic(period, 0)
+        py = _is_periodic(period, 1)
+        pz = _is_periodic(period, 2)
+        x0, x1 = _cell_range(cx, shape[0], px)
+        y0, y1 = _cell_range(cy, shape[1], py)
+        z0, z1 = _cell_range(cz, shape[2], pz)
         for ox in range(x0, x1):
-            ix = (ox + shape[0]) % shape[0]
+            ix = (ox + shape[0]) % shape[0] if px else ox
             for oy in range(y0, y1):
-                iy = (oy + shape[1]) % shape[1]
+                iy = (oy + shape[1]) % shape[1] if py else oy
                 for oz in range(z0, z1):
-                    iz = (oz + shape[2]) % shape[2]
+                    iz = (oz + shape[2]) % shape[2] if pz else oz
                     cc = (ix * shape[1] + iy) * shape[2] + iz
                     for s in range(cell_start[cc], cell_start[cc + 1]):
                         j = order[s]
@@ -131,9 +142,8 @@ def _compact(buffer, start, counts, indptr):
 
 
 def _periodic_arrays(period, lo):
+    """(period, lo) normalised: period float64[3] or None (nothing periodic), lo float64[3]."""
     period = as_period(period)
-    if (period < 0.0).any():
-        raise ValueError(f"periodic lengths must be >= 0 m, got {period.tolist()}")
     lo = np.zeros(3) if lo is None else np.ascontiguousarray(lo, dtype=np.float64)
     if lo.shape != (3,):
         raise ValueError(f"periodic lo must have 3 components, got shape {lo.shape}")
@@ -158,7 +168,7 @@ def cell_grid(position: np.ndarray, cell_size: float, period=None, lo=None):
         hi = np.zeros(3)
     shape = np.maximum(np.floor((hi - origin) / cell_size).astype(np.int64) + 1, 1)
     size = np.full(3, float(cell_size))
-    for k in np.flatnonzero(period > 0.0):
+    for k in [] if period is None else np.flatnonzero(period > 0.0):
         ncell = int(np.floor(period[k] / cell_size))
         if ncell < 3:
             raise ValueError(
@@ -242,8 +252,9 @@ def brute_force_neighbors(position: np.ndarray, cutoff: float, period=None) -> l
     the minimum image."""
     period = as_period(period)
     d = position[None, :, :] - position[:, None, :]
-    length = np.where(period > 0.0, period, 1.0)
-    d = np.where(period > 0.0, d - length * np.floor(d / length + 0.5), d)
+    if period is not None:
+        length = np.where(period > 0.0, period, 1.0)
+        d = np.where(period > 0.0, d - length * np.floor(d / length + 0.5), d)
     d2 = (d**2).sum(axis=-1)
     np.fill_diagonal(d2, np.inf)
     return [set(np.nonzero(row < cutoff * cutoff)[0].tolist()) for row in d2]
@@ -264,7 +275,7 @@ class NeighborList:
     skin: float
     reference_position: np.ndarray
     builds: int = 0
-    period: np.ndarray = field(default_factory=lambda: np.zeros(3))  # m per axis, 0 = open
+    period: np.ndarray | None = None  # m per axis (0 = open axis); None = nothing periodic
     lo: np.ndarray = field(default_factory=lambda: np.zeros(3))  # periodic box corner, m
 
     @classmethod
@@ -302,9 +313,13 @@ class NeighborList:
 def _max_displacement(a, b, period):
     m = 0.0
     for i in range(a.shape[0]):
-        dx = wrap(a[i, 0] - b[i, 0], period[0])
-        dy = wrap(a[i, 1] - b[i, 1], period[1])
-        dz = wrap(a[i, 2] - b[i, 2], period[2])
+        dx = a[i, 0] - b[i, 0]
+        dy = a[i, 1] - b[i, 1]
+        dz = a[i, 2] - b[i, 2]
+        if period is not None:
+            dx = wrap(dx, period[0])
+            dy = wrap(dy, period[1])
+            dz = wrap(dz, period[2])
         d = dx * dx + dy * dy + dz * dz
         if d > m:
             m = d

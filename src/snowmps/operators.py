@@ -5,9 +5,12 @@ computed (others get 0); ``contributes`` selects the particles that count as nei
 Positions are (N, 3); ``dim`` is the d of Eqs. 4-5 (2 or 3).
 
 Periodic boundaries: every pair kernel takes ``period`` as its last argument, a float64 array
-of shape (3,) with the box length per axis in metres (0.0 = that axis is not periodic; ``None``,
-the default, = no axis is). Pair vectors r_j - r_i come from :func:`displacement`, the minimum
-image per periodic axis. :func:`wrap_positions` maps positions back into [lo, lo + L).
+of shape (3,) with the box length per axis in metres (0.0 = that axis is not periodic), or
+``None`` (the default) when no axis is. Pair vectors r_j - r_i come from :func:`displacement`,
+the minimum image per periodic axis; a kernel should use ``period`` only through
+:func:`displacement` (or test ``period is None`` before indexing it), since the step passes
+``None`` for open runs, which numba compiles without any wrapping cost.
+:func:`wrap_positions` maps positions back into [lo, lo + L).
 """
 
 from __future__ import annotations
@@ -37,28 +40,30 @@ def wrap(d, length):
 
 @nb.njit(inline="always", cache=True)
 def displacement(position, i, j, period):
-    """r_j - r_i as a tuple (dx, dy, dz), minimum image on every axis with period[k] > 0."""
-    return (wrap(position[j, 0] - position[i, 0], period[0]),
-            wrap(position[j, 1] - position[i, 1], period[1]),
-            wrap(position[j, 2] - position[i, 2], period[2]))
+    """r_j - r_i as a tuple (dx, dy, dz), minimum image on every axis with period[k] > 0.
 
-
-@nb.njit(cache=True)
-def resolve_period(period):
-    """``period`` as a float64[3] array; ``None`` gives zeros (nothing periodic)."""
+    ``period`` is a float64[3] array, or ``None`` for "no axis periodic": numba compiles the
+    ``None`` case without any wrap (the branch is pruned at compile time), so open runs pay
+    nothing for periodic support."""
+    dx = position[j, 0] - position[i, 0]
+    dy = position[j, 1] - position[i, 1]
+    dz = position[j, 2] - position[i, 2]
     if period is None:
-        return np.zeros(3)
-    return period
+        return dx, dy, dz
+    return wrap(dx, period[0]), wrap(dy, period[1]), wrap(dz, period[2])
 
 
-def as_period(period) -> np.ndarray:
-    """Python-side normalisation: ``None`` or a length-3 sequence -> contiguous float64[3]."""
+def as_period(period) -> np.ndarray | None:
+    """Python-side normalisation of a ``period`` argument: ``None`` or all zeros -> ``None``
+    (nothing periodic: the kernels' cheap path), else a contiguous float64[3] array."""
     if period is None:
-        return np.zeros(3)
+        return None
     out = np.ascontiguousarray(period, dtype=np.float64)
     if out.shape != (3,):
         raise ValueError(f"period must have 3 components (m per axis), got shape {out.shape}")
-    return out
+    if (out < 0.0).any():
+        raise ValueError(f"periodic lengths must be >= 0 m, got {out.tolist()}")
+    return out if (out > 0.0).any() else None
 
 
 @nb.njit(parallel=True, cache=True)
@@ -108,7 +113,6 @@ def lattice_constants(spacing: float, radius: float, dim: int) -> LatticeConstan
 @nb.njit(parallel=True, cache=True)
 def number_density(position, indptr, indices, rows, contributes, re, period=None):
     """Eq. 7: n_i = sum_j w(|r_j - r_i|); also returns the neighbour count within r_e."""
-    period = resolve_period(period)
     n = position.shape[0]
     nd = np.zeros(n)
     count = np.zeros(n, dtype=np.int32)
@@ -139,7 +143,6 @@ def gradient_from(position, phi, phi_ref, indptr, indices, rows, contributes, re
 
     ``phi_ref = phi`` is Eq. 4 itself; the pressure gradient of Koshizuka & Oka (1996) passes
     the neighbourhood minimum of p as the reference."""
-    period = resolve_period(period)
     n = position.shape[0]
     out = np.zeros((n, 3))
     for i in nb.prange(n):
@@ -175,7 +178,6 @@ def gradient(position, phi, indptr, indices, rows, contributes, re, n0, dim, per
 @nb.njit(parallel=True, cache=True)
 def laplacian(position, phi, indptr, indices, rows, contributes, re, n0, lam, dim, period=None):
     """Eq. 5: lap phi_i = 2d/(lambda n0) sum_j (phi_j - phi_i) w_ij, for scalar or (N, m) phi."""
-    period = resolve_period(period)
     n = position.shape[0]
     m = phi.shape[1]
     out = np.zeros((n, m))
@@ -202,7 +204,6 @@ def laplacian(position, phi, indptr, indices, rows, contributes, re, n0, lam, di
 def divergence(position, vec, indptr, indices, rows, contributes, re, n0, dim, period=None):
     """MPS divergence (the operator of Eq. 4 contracted with r_ij):
     div u_i = d/n0 sum_j (u_j - u_i) . (r_j - r_i) / |r_j - r_i|^2 w_ij."""
-    period = resolve_period(period)
     n = position.shape[0]
     out = np.zeros(n)
     for i in nb.prange(n):

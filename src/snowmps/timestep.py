@@ -51,7 +51,8 @@ class Workspace:
         self.solver = PressureSolver(model.solver, model.solver_rtol, model.solver_maxiter)
         self.neighbors: NeighborList | None = None
         self.builds = 0
-        self.period = model.period
+        # None when no axis is periodic: the kernels then compile without any wrapping
+        self.period = model.period if model.is_periodic else None
         self.lo = model.periodic_origin
 
     def _build(self, state: ParticleState, position: np.ndarray, same_order: bool) -> None:
@@ -95,7 +96,7 @@ def step(state: ParticleState, model: MPSModel, work: Workspace, dt: float) -> S
 
     d = model.dim
     period = work.period
-    periodic = bool((period > 0.0).any())
+    periodic = period is not None
     ld, ll = model.lattice_density, model.lattice_laplacian
     work.prepare(state)
     kind = state.kind

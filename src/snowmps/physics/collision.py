@@ -13,7 +13,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from ..operators import displacement, resolve_period
+from ..operators import displacement
 
 
 @nb.njit(parallel=True, cache=True)
@@ -22,7 +22,6 @@ def collide(position, velocity, indptr, indices, moving, distance, restitution, 
     """Collisions of moving particles (module docstring); returns (position, velocity, hits).
     ``period``: periodic box lengths (m, 0 = open axis), see :mod:`snowmps.operators`; the
     moved positions are not wrapped (the step does that)."""
-    period = resolve_period(period)
     n = position.shape[0]
     new_velocity = velocity.copy()
     new_position = position.copy()

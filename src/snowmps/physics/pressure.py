@@ -33,8 +33,7 @@ import numba as nb
 import numpy as np
 import scipy.sparse as sp
 
-from ..operators import (as_period, displacement, divergence, gradient_from, resolve_period,
-                         weight)
+from ..operators import as_period, displacement, divergence, gradient_from, weight
 
 SOURCE_TERMS = ("koshizuka-oka", "tanaka-masunaga")
 
@@ -227,7 +226,6 @@ GRADIENTS = ("koshizuka-oka", "plain")
 @nb.njit(parallel=True, cache=True)
 def local_minimum_pressure(position, pressure, indptr, indices, has_pressure, re, period=None):
     """p^_i = min(p_i, min_j p_j) over pressure-carrying neighbours within r_e."""
-    period = resolve_period(period)
     n = position.shape[0]
     out = pressure.copy()
     for i in nb.prange(n):
@@ -288,7 +286,6 @@ def dynamic_stabilisation(position, velocity, indptr, indices, moving, distance,
     velocities (Jacobi style), independent of the particle order. Returns the velocity change.
     ``period``: periodic box lengths (m, 0 = open axis), see :mod:`snowmps.operators`.
     """
-    period = resolve_period(period)
     n = position.shape[0]
     dv = np.zeros((n, 3))
     d2 = distance * distance

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from ..operators import displacement, resolve_period, weight
+from ..operators import displacement, weight
 
 
 @nb.njit(parallel=True, cache=True)
@@ -17,7 +17,6 @@ def predict_velocity(position, velocity, indptr, indices, moving, nu, gravity, d
                      re_lap, n0_lap, lam, dim, period=None):
     """Eq. 10 for moving particles; returns u* (other rows keep their velocity).
     ``period``: periodic box lengths (m, 0 = open axis), see :mod:`snowmps.operators`."""
-    period = resolve_period(period)
     n = position.shape[0]
     out = velocity.copy()
     coef = nu * 2.0 * dim / (lam * n0_lap)
