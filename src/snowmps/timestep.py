@@ -60,7 +60,8 @@ class Workspace:
                                              model.solver_maxiter)
         self.neighbors: NeighborList | None = None
         self.builds = 0
-        self.period = model.period
+        # None when no axis is periodic: the kernels then compile without any wrapping
+        self.period = model.period if model.is_periodic else None
         self.lo = model.periodic_origin
 
     def _build(self, state: ParticleState, position: np.ndarray, same_order: bool) -> None:
@@ -105,7 +106,7 @@ def step(state: ParticleState, model: MPSModel, work: Workspace, dt: float) -> S
 
     d = model.dim
     period = work.period
-    periodic = bool((period > 0.0).any())
+    periodic = period is not None
     ld, ll = model.lattice_density, model.lattice_laplacian
     work.prepare(state)
     kind = state.kind
@@ -200,7 +201,7 @@ def effective_viscosity(state: ParticleState, model: MPSModel, nb: NeighborList,
         return np.zeros(state.size), np.where(moving, eta0, 0.0)
     gdot = shear_rate(state.position, state.velocity, nb.indptr, nb.indices, moving,
                       model.re_density, model.lattice_density.n0, model.dim, state.wall_depth,
-                      gap, model.wall_mirror_beta_max, model.period)
+                      gap, model.wall_mirror_beta_max, work.period)
     eta = model.rheology.viscosity(gdot, state.pressure, eta0)
     eta[~moving] = 0.0
     return gdot, eta
@@ -224,7 +225,7 @@ def implicit_viscous_velocity(state, model, work, nb, moving, eta, gap, dt):
                                     dim=model.dim, pair_mean=model.viscosity_mean,
                                     shear_rate=state.shear_rate, pressure=state.pressure,
                                     law=model.law_parameters, wall_depth=state.wall_depth, gap=gap,
-                                    beta_max=model.wall_mirror_beta_max, period=model.period)
+                                    beta_max=model.wall_mirror_beta_max, period=work.period)
     u_star = state.velocity.copy()
     total = SolveInfo(0, 0.0, True, 0.0, 0.0, False)
     components = (0, 2) if model.dim == 2 else (0, 1, 2)

@@ -39,7 +39,7 @@ import numba as nb
 import numpy as np
 import scipy.sparse as sp
 
-from ..operators import displacement, weight
+from ..operators import as_period, displacement, weight
 from .rheology import law_viscosity
 from .walls import wall_factor
 
@@ -162,7 +162,7 @@ def assemble_viscous(position, velocity, indptr, indices, moving, eta, *, rho, g
     CSR (symmetric, strictly diagonally dominant, so SPD), rhs is (m, 3), rows the particle
     indices of the matrix rows.
     """
-    period = np.zeros(3) if period is None else np.asarray(period, float)
+    period = as_period(period)
     n = len(moving)
     wall_depth = np.zeros(n) if wall_depth is None else wall_depth
     gap = np.full(n, np.inf) if gap is None else gap
