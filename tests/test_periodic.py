@@ -12,8 +12,9 @@ from snowmps.operators import (displacement, divergence, gradient, laplacian, la
 from snowmps.physics.collision import collide
 from snowmps.physics.pressure import (assemble_ppe, dynamic_stabilisation,
                                       local_minimum_pressure, pressure_gradient, source_term)
-from snowmps.physics.rheology import shear_rate
-from snowmps.physics.viscosity import assemble_viscous, predict_velocity, wall_gap
+from snowmps.physics.rheology import Rheology, shear_rate
+from snowmps.physics.viscosity import assemble_viscous, predict_velocity
+from snowmps.physics.walls import wall_gap
 from snowmps.state import Kind, ParticleState
 from snowmps.timestep import Workspace, step
 
@@ -115,13 +116,19 @@ def _all_kernels(pos, kind, vel, phi, period, l0):
     depth = np.where(moving, 0.0, 2 * l0 - pos[:, 2])  # mirrored no-slip below z = 2 l0
     gap = wall_gap(pos, ip, ix, moving, depth, period)
     out["gap"] = gap
+    gdot = np.abs(phi) * 7.0  # any per-particle fields: the kernels must be shift invariant
+    p_mid = 100.0 * np.abs(phi)
+    law = Rheology("bingham_dilatant", adhesive_force=5.0, friction_angle_deg=24.0,
+                   switching_shear_rate=3.0).law_parameters(0.5)
     out["u_star"] = predict_velocity(pos, vel, ip, ix, moving, eta, 1000.0,
                                      np.array([0, 0, -9.81]), 1e-3, re_lap, ll.n0, ll.lam, 2,
-                                     False, depth, gap, 3.0, period)
+                                     True, gdot, p_mid, law, depth, gap, 3.0, period)
     out["gdot"] = shear_rate(pos, vel, ip, ix, moving, re, ld.n0, 2, depth, gap, 3.0, period)
     a, rhs, rows = assemble_viscous(pos, vel, ip, ix, moving, eta, rho=1000.0,
                                     gravity=np.zeros(3), dt=1e-3, re_lap=re_lap, n0_lap=ll.n0,
-                                    lam=ll.lam, dim=2, wall_depth=depth, gap=gap, beta_max=3.0,
+                                    lam=ll.lam, dim=2, pair_mean="midpoint", shear_rate=gdot,
+                                    pressure=p_mid, law=law, wall_depth=depth, gap=gap,
+                                    beta_max=3.0,
                                     period=period)
     out["viscous_rhs"] = np.zeros_like(vel)
     out["viscous_rhs"][rows] = rhs

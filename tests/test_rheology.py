@@ -66,6 +66,11 @@ def test_bad_parameters_name_the_field(field, value):
         Rheology(**{field: value})
 
 
+def _harmonic(pos):
+    """midpoint, shear rate, pressure, law for the harmonic pair viscosity (law unused)."""
+    return False, np.zeros(len(pos)), np.zeros(len(pos)), Rheology().law_parameters(1.0)
+
+
 def _plain_walls(pos):
     """wall_depth, gap, beta_max, period for zero-velocity walls, nothing periodic."""
     return np.zeros(len(pos)), np.full(len(pos), np.inf), 1.0, np.zeros(3)
@@ -122,7 +127,7 @@ def test_implicit_viscous_step_matches_explicit_for_small_dt_and_is_stable_for_l
         assert abs(a - a.T).max() < 1e-12 * abs(a).max()
         implicit = spla.spsolve(a.tocsc(), rhs[:, 0])
         explicit = predict_velocity(pos, u, ip, ix, moving, eta, rho, g, dt, 3.1 * l0,
-                                    lat.n0, lat.lam, dim, False, *_plain_walls(pos))[rows, 0]
+                                    lat.n0, lat.lam, dim, *_harmonic(pos), *_plain_walls(pos))[rows, 0]
         errors.append(np.abs(implicit - explicit).max())
     assert errors[0] / errors[1] == pytest.approx(4.0, rel=0.1)  # O(dt^2)
     big = 1000 * limit
@@ -135,7 +140,7 @@ def test_implicit_viscous_step_matches_explicit_for_small_dt_and_is_stable_for_l
     a, rhs, rows = assemble_viscous(pos, wave, ip, ix, moving, eta, dt=20 * limit, **common)
     assert np.abs(spla.spsolve(a.tocsc(), rhs[:, 0])).max() < 0.5
     explicit = predict_velocity(pos, wave, ip, ix, moving, eta, rho, g, 20 * limit, 3.1 * l0,
-                                lat.n0, lat.lam, dim, False, *_plain_walls(pos))
+                                lat.n0, lat.lam, dim, *_harmonic(pos), *_plain_walls(pos))
     assert np.abs(explicit[rows, 0]).max() > 2.0
 
 

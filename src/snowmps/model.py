@@ -34,6 +34,7 @@ class MPSModel:
     gravity: tuple = (0.0, 0.0, -9.81)  # m/s^2
     radius_density: float = 2.1  # r_e for Eq. 7 and Eq. 4, in units of l0
     radius_laplacian: float = 3.1  # r_e for Eq. 5, in units of l0
+    radius_shear_rate: float = 2.1  # r_e for the velocity gradient (Eq. 4 on u), in l0
     surface_beta: float = 0.97  # beta of Eq. 19
     surface_beta_count: float = 0.85  # neighbour-count guard (Tanaka & Masunaga 2010)
     source_term: str = "tanaka-masunaga"
@@ -64,6 +65,7 @@ class MPSModel:
     periodic_length: tuple = (0.0, 0.0, 0.0)  # m
     lattice_density: LatticeConstants = field(init=False)
     lattice_laplacian: LatticeConstants = field(init=False)
+    lattice_shear_rate: LatticeConstants = field(init=False)
 
     def __post_init__(self) -> None:
         if self.dim not in (2, 3):
@@ -95,7 +97,7 @@ class MPSModel:
         if self.dynamic_stabilisation < 0.0 or not 0.0 < self.ds_relaxation <= 1.0:
             raise ValueError("dynamic_stabilisation must be >= 0 l0 and ds_relaxation in (0, 1], "
                              f"got {self.dynamic_stabilisation}, {self.ds_relaxation}")
-        for name in ("radius_density", "radius_laplacian"):
+        for name in ("radius_density", "radius_laplacian", "radius_shear_rate"):
             if not 1.0 < getattr(self, name) <= 5.0:
                 raise ValueError(f"{name} must be in (1, 5] l0, got {getattr(self, name)}")
         object.__setattr__(self, "gravity", tuple(float(g) for g in self.gravity))
@@ -122,10 +124,16 @@ class MPSModel:
                            lattice_constants(self.spacing, self.re_density, self.dim))
         object.__setattr__(self, "lattice_laplacian",
                            lattice_constants(self.spacing, self.re_laplacian, self.dim))
+        object.__setattr__(self, "lattice_shear_rate",
+                           lattice_constants(self.spacing, self.re_shear_rate, self.dim))
 
     @property
     def re_density(self) -> float:
         return self.radius_density * self.spacing
+
+    @property
+    def re_shear_rate(self) -> float:
+        return self.radius_shear_rate * self.spacing
 
     @property
     def re_laplacian(self) -> float:
@@ -200,4 +208,5 @@ class MPSModel:
         d["rheology"] = asdict(self.rheology)
         d["lattice_density"] = asdict(self.lattice_density)
         d["lattice_laplacian"] = asdict(self.lattice_laplacian)
+        d["lattice_shear_rate"] = asdict(self.lattice_shear_rate)
         return d

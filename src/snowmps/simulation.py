@@ -124,8 +124,28 @@ class Simulation:
             raise SimulationError(f"non-finite {', '.join(bad)} at step {self.steps}, "
                                   f"t = {self.time:.6g} s (dt = {info.dt:.3g} s)")
 
+    def initial_pressure(self) -> None:
+        """Give a state that starts with p = 0 everywhere the pressure of its first step.
+
+        The critical stress tau0 = c + p tan(phi) (Eq. 22) uses the pressure of the previous
+        step; at t = 0 there is none, and a snow layer would start as a Newtonian fluid for a
+        step or two and slide off a slope flatter than phi (measured: 8 % of the flowing speed
+        in the coulomb-slope validation). One trial step on a copy gives the pressure (and
+        eta') of the loaded initial state; the state itself is not advanced."""
+        if self.model.rheology.is_newtonian or self.state.pressure.any():
+            return
+        trial = self.state.copy()
+        work = Workspace(self.model)
+        dt = self.model.stable_dt(0.0, self.model.dynamic_viscosity)
+        step(trial, self.model, work, dt)
+        order = np.argsort(trial.particle_id)
+        back = order[np.searchsorted(trial.particle_id[order], self.state.particle_id)]
+        self.state.pressure = trial.pressure[back].copy()
+
     def run(self) -> dict:
         wall0 = time.perf_counter()
+        if self.steps == 0:
+            self.initial_pressure()
         series = ts = None
         if self.out_dir is not None:
             self.out_dir.mkdir(parents=True, exist_ok=True)

@@ -2,13 +2,24 @@
 
     1. neighbours   keep the Verlet list valid (rebuild, now and then reorder by cell)
     2. rheology     shear rate (Eq. 4 on u) and effective viscosity eta' (Eq. 22) at u^m
-    3. viscous      u* = u + (div(eta' grad u)/rho + g) dt (Eq. 10), explicit or implicit
-                    (backward Euler, CG); r* = r + u* dt (Eq. 11); collisions
+    3. explicit     u* = u + (div(eta' grad u)/rho + g) dt (Eq. 10) while the viscous term is
+                    explicit, else u* = u + g dt; r* = r + u* dt (Eq. 11); collisions
     4. density      n* (Eq. 7) and the free surface (Eq. 19 + neighbour count)
     5. assembly     PPE source and matrix (Eq. 18, Eq. 5), Dirichlet p = 0 on the surface
     6. solve        preconditioned CG (warm start from the previous pressure)
     7. correction   u' = -dt/rho grad p (Eq. 15, Eq. 4) [+ dynamic stabilisation, Tsuruta et al.
                     2013]; u = u* + u'; r = r* + u' dt (Eqs. 13-14)
+    8. viscous_solve  only when the viscous term is implicit: backward Euler
+                    (I - dt/rho div(eta' grad)) u = u' on the projected velocity, eta' with
+                    this step's pressure in tau0; r += (u - u') dt.
+
+Why the implicit viscous solve comes last: solved before the projection (Eq. 10's place) it
+would see the gravity impulse first, and a Bingham plug's eta' (up to eta + m tau0) with
+no-slip walls would hold the snow up against gravity by viscosity, for the normal component
+too, leaving the pressure near zero (measured: a resting layer's bed pressure 30 % below
+rho g h, the yield stress tau0 = p tan(phi) with it, and the layer creeping down a slope
+flatter than phi). After the projection the pressure carries the weight and the viscous step
+acts on the divergence-free part only.
 
 With periodic axes (``MPSModel.periodic_length``) every pair kernel gets ``model.period`` and
 works with minimum images, and moving particles are wrapped back into the periodic box after
@@ -117,15 +128,14 @@ def step(state: ParticleState, model: MPSModel, work: Workspace, dt: float) -> S
     lap("neighbors")
 
     gap = wall_gap(state.position, nb.indptr, nb.indices, moving, state.wall_depth, period)
-    gdot, eta = effective_viscosity(state, model, nb, moving, gap)
+    gdot, eta = effective_viscosity(state, model, nb, moving, gap, period)
     state.shear_rate, state.viscosity = gdot, eta
     lap("rheology")
     viscous = None
-    if _use_implicit(model, dt, eta, moving):
-        u_star, viscous = implicit_viscous_velocity(state, model, work, nb, moving, eta, gap,
-                                                    dt)
-        seconds["viscous_solve"] += viscous.setup_seconds + viscous.solve_seconds
-        clock = time.perf_counter()
+    implicit = _use_implicit(model, dt, eta, moving)
+    if implicit:  # gravity now, the viscous solve after the projection (see the docstring)
+        u_star = state.velocity.copy()
+        u_star[moving] += dt * model.gravity_vector
     else:
         u_star = predict_velocity(state.position, state.velocity, nb.indptr, nb.indices, moving,
                                   eta, model.density, model.gravity_vector, dt,
@@ -189,19 +199,35 @@ def step(state: ParticleState, model: MPSModel, work: Workspace, dt: float) -> S
     state.number_density = n_star
     state.free_surface = dirichlet
     lap("correction")
+
+    if implicit:
+        if not model.rheology.is_newtonian:  # tau0 from this step's pressure
+            eta = model.rheology.viscosity(gdot, pressure, model.dynamic_viscosity)
+            eta[~moving] = 0.0
+            state.viscosity = eta
+        u_new, viscous = implicit_viscous_velocity(state, model, work, nb, moving, eta, gap, dt)
+        # the viscous change of velocity also moves the particles: r = r^m + u^(m+1) dt
+        state.position = advance_positions(state.position, u_new - state.velocity, moving, dt)
+        if periodic:
+            wrap_positions(state.position, work.lo, period, moving)
+        state.velocity = u_new
+        seconds["viscous_solve"] += time.perf_counter() - clock
+        clock = time.perf_counter()
     return StepInfo(dt, info, collisions, int(dirichlet.sum()), seconds=seconds, viscous=viscous)
 
 
 def effective_viscosity(state: ParticleState, model: MPSModel, nb: NeighborList,
-                        moving: np.ndarray, gap: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                        moving: np.ndarray, gap: np.ndarray,
+                        period: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
     """Shear rate (1/s) and eta' (Pa s) per particle at the start of the step (Eq. 22 with the
     pressure of the previous step in tau0). Fixed particles get eta' = 0 (unused)."""
     eta0 = model.dynamic_viscosity
     if model.rheology.is_newtonian:
         return np.zeros(state.size), np.where(moving, eta0, 0.0)
     gdot = shear_rate(state.position, state.velocity, nb.indptr, nb.indices, moving,
-                      model.re_density, model.lattice_density.n0, model.dim, state.wall_depth,
-                      gap, model.wall_mirror_beta_max, work.period)
+                      model.re_shear_rate, model.lattice_shear_rate.n0, model.dim,
+                      state.wall_depth,
+                      gap, model.wall_mirror_beta_max, period)
     eta = model.rheology.viscosity(gdot, state.pressure, eta0)
     eta[~moving] = 0.0
     return gdot, eta
@@ -215,12 +241,13 @@ def _use_implicit(model: MPSModel, dt: float, eta: np.ndarray, moving: np.ndarra
 
 
 def implicit_viscous_velocity(state, model, work, nb, moving, eta, gap, dt):
-    """Backward-Euler viscous step: one SPD system, solved for each velocity component with the
-    previous velocity as the first guess. Returns (u*, SolveInfo summed over components)."""
+    """Backward-Euler viscous step on the projected velocity (no body force: gravity went in
+    before the projection): one SPD system, solved for each velocity component with the
+    current velocity as the first guess. Returns (u, SolveInfo summed over components)."""
     ll = model.lattice_laplacian
     a, rhs, rows = assemble_viscous(state.position, state.velocity, nb.indptr, nb.indices,
                                     moving, eta, rho=model.density,
-                                    gravity=model.gravity_vector, dt=dt,
+                                    gravity=np.zeros(3), dt=dt,
                                     re_lap=model.re_laplacian, n0_lap=ll.n0, lam=ll.lam,
                                     dim=model.dim, pair_mean=model.viscosity_mean,
                                     shear_rate=state.shear_rate, pressure=state.pressure,

@@ -6,9 +6,11 @@ analytic Bingham solution, and the plug half-width within 1.5 l0 of z0 = tau0 / 
 must not grow when l0 is halved (convergence).
 
 Measured quantities are layer averages (bins of l0 across the channel) over the last
-``average_fraction`` of the run. The simulated plug is where the fluid is unyielded: the
-layer-averaged stress eta' gdot (Eq. 22) below tau0; its edges are interpolated linearly
-between layer centres.
+``average_fraction`` of the run. The plug is where the layer-averaged shear rate is below
+``PLUG_SHEAR_FRACTION`` of the analytic wall shear rate (f H - tau0) / eta, its edges
+interpolated linearly between layer centres; the analytic plug half-width is taken with the
+same threshold, z0 + threshold eta / f (a stress criterion eta' gdot < tau0 is useless with
+the regularised law: eta' gdot exceeds tau0 as soon as gdot > ~7/m, i.e. for any noise).
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from ..state import Kind
 from .common import ValidationResult, save_figure, write_result, write_table
 
 STANDARD = dict(spacing=0.005, half_width=0.05, end_time=1.5)
+PLUG_SHEAR_FRACTION = 0.01
 
 
 def analytic_velocity(z, half_width, force, tau0, eta):
@@ -34,8 +37,9 @@ def analytic_velocity(z, half_width, force, tau0, eta):
 
 
 def plug_half_width(z, stress, tau0):
-    """Half the width of the unyielded band around the channel centre (linear interpolation of
-    the layer stress profile at tau0); 0 if the centre layer is yielded."""
+    """Half the width of the band around the channel centre where ``stress`` (any layer
+    profile, here the shear rate) is below ``tau0`` (the threshold), by linear interpolation;
+    0 if the centre layer is above it."""
     centre = int(np.argmin(stress))
     if stress[centre] >= tau0:
         return 0.0
@@ -60,7 +64,7 @@ def _run_one(dim, out_dir, spacing, end_time, average_fraction, progress, **mode
     h = p["half_width"]
     n_layers = int(round(2 * h / l0))
     t_avg = (1.0 - average_fraction) * end_time
-    acc = dict(u=np.zeros(n_layers), tau=np.zeros(n_layers), n=0)
+    acc = dict(u=np.zeros(n_layers), gdot=np.zeros(n_layers), n=0)
     history = dict(t=[], umax=[])
 
     def record(sim, info):
@@ -73,9 +77,8 @@ def _run_one(dim, out_dir, spacing, end_time, average_fraction, progress, **mode
         history["t"].append(sim.time)
         history["umax"].append(u.max())
         if sim.time >= t_avg:
-            tau = st.viscosity[fluid] * st.shear_rate[fluid]
             acc["u"] += u
-            acc["tau"] += np.bincount(layer, tau, n_layers) / counts
+            acc["gdot"] += np.bincount(layer, st.shear_rate[fluid], n_layers) / counts
             acc["n"] += 1
 
     sim = Simulation(case, out_dir / f"run-l0-{l0:g}", progress=progress, callbacks=[record],
@@ -83,13 +86,15 @@ def _run_one(dim, out_dir, spacing, end_time, average_fraction, progress, **mode
     sim.run()
     z = (np.arange(n_layers) + 0.5) * l0
     u = acc["u"] / max(acc["n"], 1)
-    tau = acc["tau"] / max(acc["n"], 1)
-    exact = analytic_velocity(z, h, p["body_force"], p["yield_stress"], p["viscosity"])
+    gdot = acc["gdot"] / max(acc["n"], 1)
+    f, tau0, eta = p["body_force"], p["yield_stress"], p["viscosity"]
+    exact = analytic_velocity(z, h, f, tau0, eta)
     l2 = float(np.sqrt(np.sum((u - exact) ** 2) / np.sum(exact**2)))
-    plug = plug_half_width(z, tau, p["yield_stress"])
-    return dict(l0=l0, z=z, u=u, exact=exact, tau=tau, l2=l2, plug=plug,
-                plug_exact=p["plug_half_width"], particles=case.state.size, steps=sim.steps,
-                history=history, parameters=p)
+    threshold = PLUG_SHEAR_FRACTION * (f * h - tau0) / eta
+    plug = plug_half_width(z, gdot, threshold)
+    return dict(l0=l0, z=z, u=u, exact=exact, tau=gdot, l2=l2, plug=plug,
+                plug_exact=p["plug_half_width"] + threshold * eta / f,
+                particles=case.state.size, steps=sim.steps, history=history, parameters=p)
 
 
 def run(dim: int, out_dir: Path, spacing: float | None = None, end_time: float | None = None,
@@ -124,7 +129,7 @@ def run(dim: int, out_dir: Path, spacing: float | None = None, end_time: float |
         rows += [[f"{r['l0']:g}", f"{a:.6g}", f"{b:.6g}", f"{c:.6g}", f"{d:.6g}"]
                  for a, b, c, d in zip(r["z"], r["u"], r["exact"], r["tau"])]
     write_table(out_dir / "profile.csv", ["l0_m", "z_m", "u_mean_m_s", "u_exact_m_s",
-                                          "stress_mean_Pa"], rows)
+                                          "shear_rate_mean_1_s"], rows)
     _figure(out_dir / f"{name}.png", runs)
     result = ValidationResult(name, passed, errors, criteria, figure=str(out_dir / f"{name}.png"),
                               table=str(out_dir / "profile.csv"),
