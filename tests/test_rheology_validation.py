@@ -1,0 +1,80 @@
+"""Fast versions of the rheology validations and the Newtonian limit of the snow laws.
+
+Full versions: `snowmps validate bingham-poiseuille | coulomb-slope` (docs/validation.md).
+"""
+
+import numpy as np
+import pytest
+
+from snowmps.cases.tanks import dam_break
+from snowmps.physics.rheology import Rheology
+from snowmps.simulation import Simulation
+from snowmps.validate import bingham_poiseuille, coulomb_slope
+
+
+def test_coulomb_slope_standard(tmp_path):
+    # the standard validation itself (about 15 s). Measured: resting layers 0.08 % and 0.04 %
+    # of the flowing speed; surface velocity errors 5.1 % (c = 0) and 5.9 % (c > 0).
+    r = coulomb_slope.run(2, tmp_path, progress=False)
+    e = r.errors
+    assert r.passed
+    assert e["c0_below_phi_max_layer_speed_over_reference"] < 0.01
+    assert e["c_thinner_than_hc_max_layer_speed_over_reference"] < 0.01
+    assert e["c0_above_phi_surface_velocity_rel_error"] < 0.10
+    assert e["c_thicker_than_hc_surface_velocity_rel_error"] < 0.10
+    # the Bingham branch applies: shear rates below the switching shear rate
+    assert e["c0_above_phi_max_shear_rate_1_s"] < Rheology().switching_shear_rate
+    assert (tmp_path / "coulomb-slope.png").stat().st_size > 10_000
+
+
+def test_bingham_poiseuille_standard_resolution(tmp_path):
+    # H = 10 l0, 1 s (steady after ~0.3 s). Measured: L2 4.1 %; the plug half-width, from
+    # the shear-rate profile, 2.3 l0 too narrow (the criterion of 1.5 l0 is not met: the plug
+    # edge is smeared over ~r_e, docs/validation.md). Bounds guard against regressions.
+    r = bingham_poiseuille.run(2, tmp_path, end_time=1.0, refine=False, progress=False)
+    e = r.errors
+    assert e["velocity_l2_rel_error"] < 0.05
+    assert e["plug_half_width_error_l0"] < 3.0
+    assert 0.3 * e["plug_half_width_exact_m"] < e["plug_half_width_m"]
+
+
+def test_bingham_analytic_profile():
+    z = np.linspace(0, 0.1, 11)
+    u = bingham_poiseuille.analytic_velocity(z, 0.05, 400.0, 10.0, 2.0)
+    assert u[0] == pytest.approx(0.0, abs=1e-15) and u[-1] == pytest.approx(0.0, abs=1e-15)
+    assert u[5] == pytest.approx(400.0 / 4.0 * 0.025**2)  # plug speed f (H - z0)^2 / (2 eta)
+    assert np.allclose(u[3:8], u[5])  # the plug |z - H| <= z0 = 0.025 m moves rigidly
+
+
+def _front_after(steps, **options):
+    case = dam_break(dim=2, spacing=0.02, **options)
+    sim = Simulation(case, None, progress=False, end_time=10.0)
+    done = []
+
+    def stop(s, info):
+        if s.steps >= steps:
+            done.append(s.front())
+            raise StopIteration
+
+    sim.callbacks.append(stop)
+    with pytest.raises(StopIteration):
+        sim.run()
+    return done[0], sim.state
+
+
+def test_newtonian_limit_of_the_bingham_laws():
+    front, state = _front_after(150)
+    # Bingham with c = 0 and phi = 0 is Newtonian: the same run, bit for bit
+    front_b, state_b = _front_after(150, rheology=Rheology("bingham"))
+    assert np.array_equal(state.position, state_b.position)
+    # a vanishing yield stress through the full non-Newtonian path (shear rate, eta', midpoint
+    # pair viscosity): the same front within 1 %
+    front_c, _ = _front_after(150, rheology=Rheology("bingham", adhesive_force=1e-6))
+    assert front_c == pytest.approx(front, rel=0.01)
+
+
+def test_implicit_viscous_path_matches_explicit_on_a_dam_break():
+    # water forced through the implicit solve (after the projection) against Eq. 10
+    front, _ = _front_after(150)
+    front_i, _ = _front_after(150, viscous_scheme="implicit")
+    assert front_i == pytest.approx(front, rel=0.02)
