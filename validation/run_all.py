@@ -1,4 +1,4 @@
-"""Run every engine validation at its standard resolution and print one table.
+"""Run every validation (engine and rheology) at its standard resolution and print one table.
 
     python validation/run_all.py            # writes validation/output/<name>/
 Each case writes its figure (PNG), tables (CSV) and result.json; this script prints the JSON
@@ -9,7 +9,8 @@ import json
 import subprocess
 import sys
 
-NAMES = ["hydrostatic-2d", "hydrostatic-3d", "dam-break-2d", "dam-break-3d"]
+NAMES = ["hydrostatic-2d", "hydrostatic-3d", "dam-break-2d", "dam-break-3d", "bingham-poiseuille",
+         "coulomb-slope"]
 
 
 def main() -> int:

@@ -18,20 +18,27 @@ def max_speed(state: ParticleState) -> float:
     return float(np.sqrt((u * u).sum(axis=1).max())) if len(u) else 0.0
 
 
+def avalanche_snow(state: ParticleState) -> np.ndarray:
+    """The avalanche's snow: moving particles and deposits (erodible particles that have
+    flowed, ``mobilised``), not the untouched erodible cover."""
+    return (state.kind == Kind.MOVING) | ((state.kind == Kind.ERODIBLE) & state.mobilised)
+
+
 def front_position(state: ParticleState, direction, origin: float = 0.0,
                    body: np.ndarray | None = None) -> float:
-    """Front of the moving fluid along ``direction`` (m from ``origin``).
+    """Front of the avalanche along ``direction`` (m from ``origin``).
 
-    The front is the largest coordinate among moving particles that belong to the body of the
-    flow (``body``; all moving particles if not given). :meth:`snowmps.simulation.Simulation.
+    The front is the largest coordinate among the avalanche's snow (:func:`avalanche_snow`:
+    moving particles and deposits) that belongs to the body of the flow (``body``; all of it
+    if not given). :meth:`snowmps.simulation.Simulation.
     front` takes as body the particles with at least a quarter of the lattice neighbour count
     N0 of moving neighbours within r_e: a particle at the tip of a sheet one or two particles
     thick qualifies, a detached spray particle does not (docs/cases.md).
     """
-    moving = state.kind == Kind.MOVING
+    snow = avalanche_snow(state)
     if body is not None:
-        moving = moving & body
-    if not moving.any():
+        snow = snow & body
+    if not snow.any():
         return float("nan")
-    s = state.position[moving] @ np.asarray(direction, float)
+    s = state.position[snow] @ np.asarray(direction, float)
     return float(s.max() - origin)

@@ -94,3 +94,66 @@ def periodic_slab_walls(x_length: float, y_width: float, z_face: float, spacing:
     depth = np.round(np.abs(pts[:, 2] - z_face) / spacing + 0.5)
     kind = np.where(depth <= inner_layers, Kind.INNER_WALL, Kind.DUMMY_WALL).astype(np.int8)
     return pts, kind, np.abs(pts[:, 2] - z_face)
+
+
+def profile_bed_2d(xs, zs, spacing: float, layers: int, inner_layers: int):
+    """Wall layers under a 2D bed profile z(x) given as a polyline (x-z plane, y = 0).
+
+    Surface points are spaced l0 along the profile (starting l0/2 from its first vertex);
+    layer k (k = 0, 1, ...) lies (k + 1/2) l0 below the surface along the local normal, the
+    first ``inner_layers`` as inner-wall particles, the rest dummy walls. Where layers of two
+    segments crowd (a concave bend) particles closer than 0.5 l0 to an earlier one are
+    dropped; at a convex bend the layers fan out. Returns positions, kinds and depths (m).
+    """
+    xs = np.asarray(xs, float)
+    zs = np.asarray(zs, float)
+    seg = np.diff(np.column_stack([xs, zs]), axis=0)
+    seg_len = np.hypot(seg[:, 0], seg[:, 1])
+    if (seg_len <= 0).any():
+        raise ValueError("bed profile vertices must be distinct")
+    cum = np.concatenate([[0.0], np.cumsum(seg_len)])
+    s = np.arange(0.5 * spacing, cum[-1], spacing)
+    k = np.clip(np.searchsorted(cum, s, side="right") - 1, 0, len(seg) - 1)
+    t = seg[k] / seg_len[k, None]
+    surface = np.column_stack([xs[k], zs[k]]) + t * (s - cum[k])[:, None]
+    normal = np.column_stack([-t[:, 1], t[:, 0]])  # points up for a profile running in +x
+    pts, kinds, depths = [], [], []
+    for layer in range(layers):
+        d = (layer + 0.5) * spacing
+        pts.append(surface - d * normal)
+        kinds.append(np.full(len(s), Kind.INNER_WALL if layer < inner_layers else Kind.DUMMY_WALL,
+                             np.int8))
+        depths.append(np.full(len(s), d))
+    pts = np.vstack(pts)
+    kinds = np.concatenate(kinds)
+    depths = np.concatenate(depths)
+    keep = _thin_out(pts, 0.5 * spacing)
+    p3 = np.column_stack([pts[keep, 0], np.zeros(keep.sum()), pts[keep, 1]])
+    return p3, kinds[keep], depths[keep]
+
+
+def _thin_out(points: np.ndarray, distance: float) -> np.ndarray:
+    """Mask keeping each point unless it is closer than ``distance`` to an earlier kept one."""
+    from scipy.spatial import cKDTree
+
+    tree = cKDTree(points)
+    keep = np.ones(len(points), dtype=bool)
+    for i, j in sorted(tree.query_pairs(distance)):
+        if keep[i] and keep[j]:
+            keep[j] = False
+    return keep
+
+
+def rotated_block(origin, length: float, height: float, angle_deg: float, spacing: float):
+    """2D lattice block ``length`` x ``height`` resting on a line through ``origin`` (x, z)
+    inclined by ``angle_deg`` (descending in +x for a positive angle): particles at
+    ((i + 1/2) l0, (k + 1/2) l0) in the slope's frame."""
+    a = np.radians(angle_deg)
+    t = np.array([np.cos(a), -np.sin(a)])
+    n = np.array([np.sin(a), np.cos(a)])
+    i = np.arange(int(round(length / spacing))) + 0.5
+    k = np.arange(int(round(height / spacing))) + 0.5
+    ii, kk = np.meshgrid(i, k, indexing="ij")
+    p = np.asarray(origin, float)[None, :] + spacing * (ii.ravel()[:, None] * t
+                                                         + kk.ravel()[:, None] * n)
+    return np.column_stack([p[:, 0], np.zeros(len(p)), p[:, 1]])

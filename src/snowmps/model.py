@@ -12,6 +12,7 @@ import numpy as np
 
 from .operators import LatticeConstants, lattice_constants
 from .physics.pressure import GRADIENTS, SOURCE_TERMS
+from .physics.erosion import ErosionDeposition
 from .physics.rheology import Rheology
 from .physics.viscosity import PAIR_MEANS, VISCOUS_SCHEMES
 from .solvers.linear import SOLVERS
@@ -24,6 +25,7 @@ class MPSModel:
     density: float = 1000.0  # rho, kg/m^3
     kinematic_viscosity: float = 1.0e-6  # nu, m^2/s; rho nu is eta (plastic viscosity)
     rheology: Rheology = field(default_factory=Rheology)  # eta' of Eq. 22 (physics/rheology)
+    erosion: ErosionDeposition = field(default_factory=ErosionDeposition)  # Eq. 23
     # explicit, implicit, or auto: explicit while dt <= D l0^2 / nu'_max, else implicit
     viscous_scheme: str = "auto"
     viscosity_mean: str = "midpoint"  # pair viscosity eta_ij (physics/viscosity.py)
@@ -77,6 +79,9 @@ class MPSModel:
         if self.pressure_gradient not in GRADIENTS:
             raise ValueError(f"pressure_gradient must be one of {GRADIENTS}, "
                              f"got {self.pressure_gradient!r}")
+        if not isinstance(self.erosion, ErosionDeposition):
+            raise ValueError("erosion must be an ErosionDeposition, "
+                             f"got {type(self.erosion).__name__}")
         if not isinstance(self.rheology, Rheology):
             raise ValueError(f"rheology must be a Rheology, got {type(self.rheology).__name__}")
         if self.viscous_scheme not in VISCOUS_SCHEMES:
@@ -206,6 +211,7 @@ class MPSModel:
     def as_dict(self) -> dict:
         d = asdict(self)
         d["rheology"] = asdict(self.rheology)
+        d["erosion"] = asdict(self.erosion)
         d["lattice_density"] = asdict(self.lattice_density)
         d["lattice_laplacian"] = asdict(self.lattice_laplacian)
         d["lattice_shear_rate"] = asdict(self.lattice_shear_rate)

@@ -18,7 +18,7 @@ import numpy as np
 
 from . import __version__
 from .cases.base import Case
-from .diagnostics import front_position, kinetic_energy, max_speed
+from .diagnostics import avalanche_snow, front_position, kinetic_energy, max_speed
 from .output.atomic import write_text
 from .output.timeseries import TimeseriesWriter
 from .operators import number_density
@@ -74,6 +74,9 @@ class Simulation:
         self.steps = 0
         self.stage_seconds = {s: 0.0 for s in STAGES}
         self.initial_moving = self.state.count(Kind.MOVING)
+        self.initial_erodible = self.state.count(Kind.ERODIBLE)
+        self.deposited_total = 0
+        self.eroded_total = 0
         self._front: tuple[int, float] | None = None
 
     def __repr__(self) -> str:
@@ -91,10 +94,10 @@ class Simulation:
         body = None
         nb = self.work.neighbors
         if nb is not None and nb.reference_position.shape == self.state.position.shape:
-            moving = self.state.kind == Kind.MOVING
-            # fluid neighbours within r_e: the count output of the number density (Eq. 7)
-            _, count = number_density(self.state.position, nb.indptr, nb.indices, moving,
-                                      moving, self.model.re_density, self.work.period)
+            snow = avalanche_snow(self.state)
+            # snow neighbours within r_e: the count output of the number density (Eq. 7)
+            _, count = number_density(self.state.position, nb.indptr, nb.indices, snow,
+                                      snow, self.model.re_density, self.work.period)
             body = count >= max(1, self.model.lattice_density.count // 4)
         value = front_position(self.state, self.case.flow_direction, self.case.front_origin,
                                body)
@@ -103,9 +106,13 @@ class Simulation:
 
     def _row(self, info, wall) -> dict:
         c = self.state.counts()
+        snow = c["moving"] + c["erodible"]
         return dict(step=self.steps, time_s=self.time, dt_s=info.dt, moving=c["moving"],
                     inner_wall=c["inner_wall"], dummy_wall=c["dummy_wall"],
-                    erodible=c["erodible"],
+                    erodible=c["erodible"], erodible_initial=self.initial_erodible,
+                    deposited=info.deposited, eroded=info.eroded,
+                    deposited_total=self.deposited_total, eroded_total=self.eroded_total,
+                    snow_total=snow, snow_mass_kg=snow * self.model.particle_mass,
                     kinetic_energy_J=kinetic_energy(self.state, self.model.particle_mass),
                     max_speed_m_s=max_speed(self.state), front_m=self.front(),
                     free_surface=info.free_surface, collisions=info.collisions,
@@ -142,6 +149,18 @@ class Simulation:
         back = order[np.searchsorted(trial.particle_id[order], self.state.particle_id)]
         self.state.pressure = trial.pressure[back].copy()
 
+    def _check_mass(self) -> None:
+        """Moving + erodible snow stays the initial total exactly (Eq. 23 only relabels)."""
+        snow = self.state.snow
+        if snow != self.initial_moving + self.initial_erodible:
+            raise SimulationError(f"snow particle count {snow} != initial "
+                                  f"{self.initial_moving + self.initial_erodible} at step "
+                                  f"{self.steps}, t = {self.time:.6g} s")
+        c = self.state.counts()
+        if c["moving"] != self.initial_moving - self.deposited_total + self.eroded_total:
+            raise SimulationError(f"moving count {c['moving']} does not match the transitions "
+                                  f"at step {self.steps}")
+
     def run(self) -> dict:
         wall0 = time.perf_counter()
         if self.steps == 0:
@@ -168,7 +187,10 @@ class Simulation:
                 self.steps += 1
                 for k, v in info.seconds.items():
                     self.stage_seconds[k] += v
+                self.deposited_total += info.deposited
+                self.eroded_total += info.eroded
                 self._check_finite(info)
+                self._check_mass()
                 if ts is not None:
                     ts.write(self._row(info, time.perf_counter() - t_step))
                 for cb in self.callbacks:
@@ -220,6 +242,16 @@ class Simulation:
             "stage_seconds": self.stage_seconds,
             "particles": self.state.counts(),
             "initial_moving": self.initial_moving,
+            "mass_balance": {
+                "particle_mass_kg": self.model.particle_mass,
+                "initial_moving": self.initial_moving,
+                "initial_erodible": self.initial_erodible,
+                "deposited_particles": self.deposited_total,
+                "entrained_particles": self.eroded_total,
+                "deposited_mass_kg": self.deposited_total * self.model.particle_mass,
+                "entrained_mass_kg": self.eroded_total * self.model.particle_mass,
+                "snow_particles_now": self.state.snow,
+            },
             "final": {"front_m": self.front(), "max_speed_m_s": max_speed(self.state),
                       "kinetic_energy_J": kinetic_energy(self.state, self.model.particle_mass)},
             "neighbor_builds": self.work.builds,

@@ -30,7 +30,7 @@ class Kind(IntEnum):
 
 KIND_NAMES = {k: k.name.lower() for k in Kind}
 PER_PARTICLE_SCALARS = ("pressure", "number_density", "particle_id", "free_surface",
-                        "shear_rate", "viscosity", "wall_depth")
+                        "shear_rate", "viscosity", "wall_depth", "mobilised")
 
 
 @dataclass
@@ -52,6 +52,8 @@ class ParticleState:
     viscosity: np.ndarray = field(default=None)  # (N,) Pa s, eta' of Eq. 22 of the last step
     wall_depth: np.ndarray = field(default=None)  # (N,) m, wall particle's depth below the
     # wall face (0 = unknown or not a wall): the mirrored no-slip condition uses it
+    mobilised: np.ndarray = field(default=None)  # (N,) bool: has moved faster than the
+    # deposition speed since the start (physics/erosion.py)
 
     def __post_init__(self) -> None:
         n = len(self.kind)
@@ -63,6 +65,8 @@ class ParticleState:
             self.viscosity = np.zeros(n)
         if self.wall_depth is None:
             self.wall_depth = np.zeros(n)
+        if self.mobilised is None:
+            self.mobilised = np.zeros(n, dtype=np.bool_)
         for name in ("position", "velocity"):
             if getattr(self, name).shape != (n, 3):
                 raise ValueError(f"{name} must have shape ({n}, 3)")
@@ -91,6 +95,11 @@ class ParticleState:
 
     def count(self, kind: Kind) -> int:
         return int(np.count_nonzero(self.kind == kind))
+
+    @property
+    def snow(self) -> int:
+        """Snow particles: moving plus erodible (constant under erosion-deposition)."""
+        return self.count(Kind.MOVING) + self.count(Kind.ERODIBLE)
 
     def counts(self) -> dict[str, int]:
         return {KIND_NAMES[k]: self.count(k) for k in Kind}

@@ -12,6 +12,7 @@
     8. viscous_solve  only when the viscous term is implicit: backward Euler
                     (I - dt/rho div(eta' grad)) u = u' on the projected velocity, eta' with
                     this step's pressure in tau0; r += (u - u') dt.
+    9. erosion      Eq. 23: moving <-> erodible transitions (only with erosion enabled)
 
 Why the implicit viscous solve comes last: solved before the projection (Eq. 10's place) it
 would see the gravity impulse first, and a Bingham plug's eta' (up to eta + m tau0) with
@@ -37,6 +38,7 @@ from .model import MPSModel
 from .neighbors import NeighborList, cell_order
 from .operators import number_density, wrap_positions
 from .physics.collision import collide
+from .physics.erosion import apply_transitions, transitions
 from .physics.pressure import (assemble_ppe, dynamic_stabilisation, pressure_gradient,
                                source_term)
 from .physics.surface import detect_free_surface
@@ -48,7 +50,7 @@ from .solvers.linear import PressureSolver, SolveInfo
 from .state import Kind, ParticleState
 
 STAGES = ("neighbors", "rheology", "explicit", "viscous_solve", "density", "assembly", "setup",
-          "solve", "correction")
+          "solve", "correction", "erosion")
 
 
 @dataclass
@@ -58,6 +60,8 @@ class StepInfo:
     collisions: int
     free_surface: int
     viscous: SolveInfo | None = None  # the implicit viscous solve (None: explicit)
+    deposited: int = 0  # moving -> erodible this step (Eq. 23)
+    eroded: int = 0  # erodible -> moving this step
     seconds: dict = field(default_factory=dict)
 
 
@@ -213,7 +217,35 @@ def step(state: ParticleState, model: MPSModel, work: Workspace, dt: float) -> S
         state.velocity = u_new
         seconds["viscous_solve"] += time.perf_counter() - clock
         clock = time.perf_counter()
-    return StepInfo(dt, info, collisions, int(dirichlet.sum()), seconds=seconds, viscous=viscous)
+    deposited = eroded = 0
+    if model.erosion.enabled:
+        deposited, eroded = erosion_deposition(state, model, work.neighbors, period)
+        if deposited or eroded:  # the matrices change size: new preconditioners
+            work.solver.invalidate()
+            work.viscous_solver.invalidate()
+        lap("erosion")
+    return StepInfo(dt, info, collisions, int(dirichlet.sum()), seconds=seconds, viscous=viscous,
+                    deposited=deposited, eroded=eroded)
+
+
+def erosion_deposition(state: ParticleState, model: MPSModel, nb: NeighborList,
+                       period) -> tuple[int, int]:
+    """Eq. 23 at the end of the step (physics/erosion.py); returns (deposited, eroded)."""
+    e = model.erosion
+    speed = np.linalg.norm(state.velocity, axis=1)
+    state.mobilised |= (state.kind == Kind.MOVING) & (speed >= e.deposition_speed)
+    g = model.gravity_vector
+    down = g / max(float(np.linalg.norm(g)), 1e-300)
+    deposit, erode = transitions(state.position, state.velocity, state.kind, state.pressure,
+                                 state.mobilised, nb.indptr, nb.indices, down, model.re_density,
+                                 e.contact_distance * model.spacing,
+                                 np.cos(np.radians(e.support_cone_deg)),
+                                 model.rheology.adhesive_force, model.rheology.tan_phi,
+                                 e.deposition_speed,
+                                 0.5 * model.density * float(np.linalg.norm(g)) * model.spacing,
+                                 period)
+    apply_transitions(state, deposit, erode)
+    return int(deposit.sum()), int(erode.sum())
 
 
 def effective_viscosity(state: ParticleState, model: MPSModel, nb: NeighborList,

@@ -57,3 +57,55 @@ def snow_block(dim: int = 3, spacing: float = 0.01, slope_deg: float = 35.0,
         parameters=dict(slope_deg=slope_deg, block_length=lb, block_height=hb, width=w,
                         chute_length=length, **SNOW, rheology=rheology),
     )
+
+
+def slope_runout(spacing: float = 0.01, slope_deg: float = 35.0, slope_length: float = 1.0,
+                 runout_length: float = 1.5, block_length: float = 0.2,
+                 block_height: float = 0.1, rheology: str = "bingham_dilatant",
+                 erosion: bool = True, end_time: float = 4.0, **model_options) -> Case:
+    """2D: a snow block released at the top of a slope that ends in a flat runout.
+
+    The bed is a polyline (vertical back wall, slope of ``slope_length`` m along the slope,
+    flat runout, vertical end wall) with wall layers normal to it
+    (:func:`snowmps.geometry.profile_bed_2d`); gravity is vertical. ``rheology`` and
+    ``erosion`` select the paper's two models: "bingham" without erosion-deposition (the
+    Bingham-only model) or "bingham_dilatant" with it (the improved model, Figs. 9-10).
+    """
+    from ..geometry import profile_bed_2d, rotated_block
+    from ..physics.erosion import ErosionDeposition
+
+    kw = dict(model_options)
+    kw.setdefault("rheology", Rheology(rheology, adhesive_force=SNOW["adhesive_force"],
+                                       friction_angle_deg=SNOW["friction_angle_deg"]))
+    kw.setdefault("erosion", ErosionDeposition(enabled=erosion))
+    model = MPSModel(dim=2, spacing=spacing, density=SNOW["density"],
+                     kinematic_viscosity=SNOW["viscosity"] / SNOW["density"],
+                     gravity=(0.0, 0.0, -9.81), **kw)
+    inner = inner_wall_layers_needed(model.radius_density)
+    layers = wall_layers_needed(model.radius_density, model.radius_laplacian, inner)
+    a = np.radians(slope_deg)
+    x0, z0 = -slope_length * np.cos(a), slope_length * np.sin(a)
+    wall_h = 3 * block_height
+    xs = [x0, x0, 0.0, runout_length, runout_length]
+    zs = [z0 + wall_h, z0, 0.0, 0.0, wall_h]
+    walls, kind, depth = profile_bed_2d(xs, zs, spacing, layers, inner)
+    start = spacing  # one l0 below the back wall's corner
+    snow = rotated_block([x0 + start * np.cos(a), z0 - start * np.sin(a)], block_length,
+                         block_height, slope_deg, spacing)
+    pos = np.vstack([snow, walls])
+    kinds = np.concatenate([np.full(len(snow), Kind.MOVING, np.int8), kind])
+    state = ParticleState.from_positions(pos, kinds,
+                                         np.concatenate([np.zeros(len(snow)), depth]))
+    model_name = "improved" if erosion else "bingham-only"
+    return Case(
+        name="slope-runout",
+        description=f"2D snow block {block_length} x {block_height} m on a {slope_deg} deg "
+                    f"slope {slope_length} m long with a {runout_length} m flat runout "
+                    f"({rheology}, erosion-deposition {'on' if erosion else 'off'})",
+        model=model, state=state, end_time=end_time, output_interval=0.1,
+        flow_direction=np.array([1.0, 0.0, 0.0]), front_origin=float(x0),
+        parameters=dict(slope_deg=slope_deg, slope_length=slope_length,
+                        runout_length=runout_length, block_length=block_length,
+                        block_height=block_height, **SNOW, rheology=rheology,
+                        erosion=erosion, model_name=model_name),
+    )

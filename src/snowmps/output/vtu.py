@@ -25,6 +25,7 @@ def write_vtu(path: Path, state: ParticleState) -> None:
         "free_surface": state.free_surface.astype(np.int8),
         "shear_rate": state.shear_rate,
         "viscosity": state.viscosity,
+        "mobilised": state.mobilised.astype(np.int8),
     }
     mesh = meshio.Mesh(state.position, cells, point_data=point_data)
     with atomic_path(path) as tmp:

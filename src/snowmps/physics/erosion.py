@@ -1,0 +1,166 @@
+"""Erosion and deposition: the transitions of Saito et al. (2012), Eq. 23 and Fig. 5.
+
+Because gravity is explicit, MPS snow never comes to rest by itself; a moving particle that
+satisfies the deposition condition becomes an erodible particle (fixed, in the pressure
+solve like an inner wall), and an erodible particle that satisfies the erosion condition
+becomes a moving particle again (with zero velocity: it is entrained from rest).
+
+Eq. 23 compares "the particle pressure p" with the critical stress tau0. Read literally with
+the rheology's tau0 = c + p tan(phi) it is self-referential (p > c / (1 - tan phi): a 0.25 m
+cover at 320 kg/m^3 would erode under its own weight, and with c = 0 only free-surface
+particles could deposit). Nor can the constitutive stress eta' gdot stand for p: in a yielded
+Bingham element it equals that element's own tau0 plus eta gdot, never the driving stress, and
+in slow snow it is dominated by particle-scale velocity noise (measured: median gdot 7.8 1/s at
+a median speed of 0.08 m/s in a spreading deposit). The reading used here is Mohr-Coulomb
+with p as the load (docs/erosion.md): the snow above a bed particle presses on it with p and
+shears it with p tan(theta), theta the local bed slope, against the strength
+tau0 = c + p tan(phi), p at least the weight of half a particle layer (the Dirichlet p = 0 of
+a free-surface particle understates its load):
+
+erosion     an erodible particle in contact with flowing snow (a moving neighbour within
+            ``contact_distance`` at least as fast as the deposition speed: snow creeping over a
+            deposit does not tear it apart, which would make deposits and erosion alternate
+            every step) is entrained when p (tan(theta) - tan(phi)) > c, with p its own
+            pressure. The load includes the flow's dynamic pressure, so a faster or
+            thicker avalanche erodes more ("entrained mass grows with the flowing mass's
+            pressure"); a cover under resting snow on a slope flatter than the Mohr-Coulomb
+            threshold is never eroded.
+deposition  a moving particle deposits when
+            * it is slow: |u| < ``deposition_speed`` (0.5 m/s, Eq. 23);
+            * it could rest there: p (tan(theta) - tan(phi)) <= c (snow without cohesion
+              never deposits on a slope steeper than phi);
+            * it rests on the bed: a wall or erodible particle within ``contact_distance``
+              lies below it (within ``support_cone_deg`` of gravity) -- the paper's erodible
+              particles "which deposit on the inner-wall particles"; a deposit grows layer
+              by layer, each resting on the one below;
+            * it has flowed: it has moved faster than the deposition speed since the start
+              (``ParticleState.mobilised``), so snow that is merely slow at the moment of
+              release does not freeze in place.
+
+The local slope theta comes from the bed direction b = sum_k w(r_ik) (r_k - r_i) / r_ik^2 over
+the fixed neighbours k (walls and erodible particles) within r_e: cos(theta) = b.g / (|b| |g|).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numba as nb
+import numpy as np
+
+from ..operators import displacement
+from ..state import Kind
+
+MOVING = int(Kind.MOVING)  # plain ints: compile-time constants in the kernel
+INNER_WALL = int(Kind.INNER_WALL)
+ERODIBLE = int(Kind.ERODIBLE)
+
+
+@dataclass(frozen=True)
+class ErosionDeposition:
+    """The switch and thresholds of Eq. 23 (the strength comes from the rheology's c, phi)."""
+
+    enabled: bool = False
+    deposition_speed: float = 0.5  # m/s (Eq. 23)
+    contact_distance: float = 1.5  # in l0: neighbours "in contact"
+    support_cone_deg: float = 60.0  # half-angle around gravity in which a support must lie
+
+    def __post_init__(self) -> None:
+        if not self.deposition_speed > 0.0:
+            raise ValueError(f"deposition_speed must be > 0 m/s, got {self.deposition_speed}")
+        if not 1.0 <= self.contact_distance <= 3.0:
+            raise ValueError("contact_distance must be in [1, 3] l0, "
+                             f"got {self.contact_distance}")
+        if not 0.0 < self.support_cone_deg <= 90.0:
+            raise ValueError("support_cone_deg must be in (0, 90] degrees, "
+                             f"got {self.support_cone_deg}")
+
+
+@nb.njit(inline="always")
+def _slope_tangent(position, kind, indptr, indices, i, down, re, period):
+    """tan(theta) of the bed under particle i from its fixed neighbours within re (inf for an
+    overhang or a vertical wall, -1 without fixed neighbours)."""
+    bx = by = bz = 0.0
+    for kk in range(indptr[i], indptr[i + 1]):
+        j = indices[kk]
+        if kind[j] == MOVING:
+            continue
+        dx, dy, dz = displacement(position, i, j, period)
+        r2 = dx * dx + dy * dy + dz * dz
+        r = math.sqrt(r2)
+        if r < re:
+            f = (re / r - 1.0) / r2
+            bx += f * dx
+            by += f * dy
+            bz += f * dz
+    b = math.sqrt(bx * bx + by * by + bz * bz)
+    if b == 0.0:
+        return -1.0
+    c = (bx * down[0] + by * down[1] + bz * down[2]) / b
+    if c <= 1e-12:
+        return np.inf
+    return math.sqrt(max(0.0, 1.0 - c * c)) / c
+
+
+@nb.njit(parallel=True, cache=True)
+def transitions(position, velocity, kind, pressure, mobilised, indptr, indices, down, re,
+                contact, cos_cone, cohesion, tan_phi, deposition_speed, min_load, period):
+    """Masks (deposit, erode) of Eq. 23 for this step (see the module docstring).
+
+    ``down`` is the unit vector of gravity, ``re`` the radius for the bed direction (m),
+    ``contact`` the contact distance (m), ``cos_cone`` the cosine of the support cone,
+    ``min_load`` the smallest load p counted (Pa): rho |g| l0 / 2, the weight of half a
+    particle layer, which a free-surface particle's Dirichlet p = 0 leaves out."""
+    n = position.shape[0]
+    deposit = np.zeros(n, dtype=np.bool_)
+    erode = np.zeros(n, dtype=np.bool_)
+    v2 = deposition_speed * deposition_speed
+    for i in nb.prange(n):
+        k = kind[i]
+        if k == MOVING:
+            speed2 = velocity[i, 0] ** 2 + velocity[i, 1] ** 2 + velocity[i, 2] ** 2
+            if not mobilised[i] or speed2 >= v2:
+                continue
+            supported = False
+            for kk in range(indptr[i], indptr[i + 1]):
+                j = indices[kk]
+                if kind[j] != INNER_WALL and kind[j] != ERODIBLE:
+                    continue
+                dx, dy, dz = displacement(position, i, j, period)
+                r = math.sqrt(dx * dx + dy * dy + dz * dz)
+                if r < contact and dx * down[0] + dy * down[1] + dz * down[2] > cos_cone * r:
+                    supported = True
+                    break
+            if not supported:
+                continue
+            t = _slope_tangent(position, kind, indptr, indices, i, down, re, period)
+            if max(pressure[i], min_load) * (t - tan_phi) <= cohesion:
+                deposit[i] = True
+        elif k == ERODIBLE:
+            touched = False
+            for kk in range(indptr[i], indptr[i + 1]):
+                j = indices[kk]
+                if kind[j] != MOVING:
+                    continue
+                sj = velocity[j, 0] ** 2 + velocity[j, 1] ** 2 + velocity[j, 2] ** 2
+                if sj < v2:
+                    continue
+                dx, dy, dz = displacement(position, i, j, period)
+                if dx * dx + dy * dy + dz * dz < contact * contact:
+                    touched = True
+                    break
+            if not touched:
+                continue
+            t = _slope_tangent(position, kind, indptr, indices, i, down, re, period)
+            if max(pressure[i], min_load) * (t - tan_phi) > cohesion:
+                erode[i] = True
+    return deposit, erode
+
+
+def apply_transitions(state, deposit: np.ndarray, erode: np.ndarray) -> None:
+    """Moving -> erodible (at rest) and erodible -> moving (from rest), in place."""
+    state.kind[deposit] = ERODIBLE
+    state.velocity[deposit] = 0.0
+    state.kind[erode] = MOVING
+    state.velocity[erode] = 0.0
