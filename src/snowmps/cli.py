@@ -11,7 +11,7 @@ import sys
 from pathlib import Path
 
 VALIDATIONS = ("hydrostatic-2d", "hydrostatic-3d", "dam-break-2d", "dam-break-3d",
-               "bingham-poiseuille", "coulomb-slope")
+               "bingham-poiseuille", "coulomb-slope", "stopping", "erosion-threshold")
 
 
 class UsageError(Exception):
@@ -109,10 +109,12 @@ def _run(args) -> int:
 
 
 def _validate(args) -> int:
-    from .validate import bingham_poiseuille, coulomb_slope, dam_break, hydrostatic
+    from .validate import (bingham_poiseuille, coulomb_slope, dam_break, erosion_threshold,
+                           hydrostatic, stopping)
 
     modules = {"hydrostatic": hydrostatic, "dam-break": dam_break,
-               "bingham-poiseuille": bingham_poiseuille, "coulomb-slope": coulomb_slope}
+               "bingham-poiseuille": bingham_poiseuille, "coulomb-slope": coulomb_slope,
+               "stopping": stopping, "erosion-threshold": erosion_threshold}
     if args.name in modules:
         kind, dim = args.name, 2
     else:

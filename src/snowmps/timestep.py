@@ -241,7 +241,7 @@ def erosion_deposition(state: ParticleState, model: MPSModel, nb: NeighborList,
                                  e.contact_distance * model.spacing,
                                  np.cos(np.radians(e.support_cone_deg)),
                                  model.rheology.adhesive_force, model.rheology.tan_phi,
-                                 e.deposition_speed,
+                                 e.deposition_speed, e.erosion_speed,
                                  0.5 * model.density * float(np.linalg.norm(g)) * model.spacing,
                                  period)
     apply_transitions(state, deposit, erode)

@@ -110,3 +110,31 @@ def slope_layer(dim: int = 2, spacing: float = 0.005, depth: float = 0.05,
                         adhesive_force=adhesive_force, friction_angle_deg=friction_angle_deg,
                         length=length),
     )
+
+
+def covered_slope(dim: int = 2, spacing: float = 0.005, snow_depth: float = 0.05,
+                  cover_thickness: float = 0.03, slope_deg: float = 35.0,
+                  density: float = 200.0, viscosity: float = 4.0,
+                  adhesive_force: float = 0.0, friction_angle_deg: float = 24.0,
+                  end_time: float = 1.0, rheology: str = "bingham", **model_options) -> Case:
+    """A snow layer ``snow_depth`` m deep over an erodible cover ``cover_thickness`` m thick on
+    an infinite slope (periodic along it), erosion-deposition on (Eq. 23). The cover has the
+    snow's strength (c, phi)."""
+    from ..physics.erosion import ErosionDeposition
+
+    kw = dict(model_options)
+    kw.setdefault("erosion", ErosionDeposition(enabled=True))
+    case = slope_layer(dim=dim, spacing=spacing, depth=snow_depth + cover_thickness,
+                       slope_deg=slope_deg, density=density, viscosity=viscosity,
+                       adhesive_force=adhesive_force, friction_angle_deg=friction_angle_deg,
+                       end_time=end_time, rheology=rheology, **kw)
+    cover = snap(cover_thickness, spacing, "cover_thickness")
+    s = case.state
+    in_cover = (s.kind == Kind.MOVING) & (s.position[:, 2] < cover)
+    s.kind[in_cover] = Kind.ERODIBLE
+    case.name = "covered-slope"
+    case.description = (f"{dim}D snow layer {snow_depth} m over an erodible cover {cover} m on a "
+                        f"{slope_deg} deg slope, c = {adhesive_force} Pa, "
+                        f"phi = {friction_angle_deg} deg, periodic along the slope")
+    case.parameters.update(cover_thickness=cover, snow_depth=case.parameters["depth"] - cover)
+    return case

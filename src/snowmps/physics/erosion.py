@@ -18,9 +18,11 @@ tau0 = c + p tan(phi), p at least the weight of half a particle layer (the Diric
 a free-surface particle understates its load):
 
 erosion     an erodible particle in contact with flowing snow (a moving neighbour within
-            ``contact_distance`` at least as fast as the deposition speed: snow creeping over a
-            deposit does not tear it apart, which would make deposits and erosion alternate
-            every step) is entrained when p (tan(theta) - tan(phi)) > c, with p its own
+            ``contact_distance`` at least ``erosion_speed`` fast, 0.1 m/s: snow creeping over a
+            deposit does not tear it apart, which made deposits and erosion alternate every
+            step on the flanks of a resting pile, 40,000 transitions in 4 s; the deposition
+            speed itself is too high, since the basal layer of an avalanche moves slower than
+            0.5 m/s against the no-slip cover) is entrained when p (tan(theta) - tan(phi)) > c, with p its own
             pressure. The load includes the flow's dynamic pressure, so a faster or
             thicker avalanche erodes more ("entrained mass grows with the flowing mass's
             pressure"); a cover under resting snow on a slope flatter than the Mohr-Coulomb
@@ -63,12 +65,15 @@ class ErosionDeposition:
 
     enabled: bool = False
     deposition_speed: float = 0.5  # m/s (Eq. 23)
+    erosion_speed: float = 0.1  # m/s: the snow in contact must flow at least this fast
     contact_distance: float = 1.5  # in l0: neighbours "in contact"
     support_cone_deg: float = 60.0  # half-angle around gravity in which a support must lie
 
     def __post_init__(self) -> None:
         if not self.deposition_speed > 0.0:
             raise ValueError(f"deposition_speed must be > 0 m/s, got {self.deposition_speed}")
+        if not 0.0 <= self.erosion_speed:
+            raise ValueError(f"erosion_speed must be >= 0 m/s, got {self.erosion_speed}")
         if not 1.0 <= self.contact_distance <= 3.0:
             raise ValueError("contact_distance must be in [1, 3] l0, "
                              f"got {self.contact_distance}")
@@ -105,7 +110,8 @@ def _slope_tangent(position, kind, indptr, indices, i, down, re, period):
 
 @nb.njit(parallel=True, cache=True)
 def transitions(position, velocity, kind, pressure, mobilised, indptr, indices, down, re,
-                contact, cos_cone, cohesion, tan_phi, deposition_speed, min_load, period):
+                contact, cos_cone, cohesion, tan_phi, deposition_speed, erosion_speed, min_load,
+                period):
     """Masks (deposit, erode) of Eq. 23 for this step (see the module docstring).
 
     ``down`` is the unit vector of gravity, ``re`` the radius for the bed direction (m),
@@ -116,6 +122,7 @@ def transitions(position, velocity, kind, pressure, mobilised, indptr, indices, 
     deposit = np.zeros(n, dtype=np.bool_)
     erode = np.zeros(n, dtype=np.bool_)
     v2 = deposition_speed * deposition_speed
+    e2 = erosion_speed * erosion_speed
     for i in nb.prange(n):
         k = kind[i]
         if k == MOVING:
@@ -144,7 +151,7 @@ def transitions(position, velocity, kind, pressure, mobilised, indptr, indices, 
                 if kind[j] != MOVING:
                     continue
                 sj = velocity[j, 0] ** 2 + velocity[j, 1] ** 2 + velocity[j, 2] ** 2
-                if sj < v2:
+                if sj < e2:
                     continue
                 dx, dy, dz = displacement(position, i, j, period)
                 if dx * dx + dy * dy + dz * dz < contact * contact:

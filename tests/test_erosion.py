@@ -1,0 +1,111 @@
+"""Erosion-deposition (Eq. 23): the transition kernel, mass accounting, fast validations."""
+
+import numpy as np
+import pytest
+
+from snowmps.cases.periodic import covered_slope
+from snowmps.cases.slope import slope_runout
+from snowmps.geometry import lattice_block
+from snowmps.neighbors import build_neighbor_csr
+from snowmps.physics.erosion import ErosionDeposition, transitions
+from snowmps.simulation import Simulation
+from snowmps.state import Kind
+from snowmps.validate import erosion_threshold
+
+L0 = 0.01
+TAN_PHI = np.tan(np.radians(24.0))
+
+
+def _bed_with_particle(slope_deg, particle_kind, speed, mobilised=True, neighbour_speed=None):
+    """A fixed bed lattice (3 layers) with one particle of ``particle_kind`` resting on it,
+    gravity tilted by ``slope_deg`` relative to the bed normal (bed frame)."""
+    bed = lattice_block([0, 0, -3 * L0], [11 * L0, 0, 0], L0, 2)
+    top = np.array([[5.5 * L0, 0.0, 0.5 * L0]])
+    pos = [bed, top]
+    kind = [np.full(len(bed), Kind.INNER_WALL, np.int8), np.array([particle_kind], np.int8)]
+    if particle_kind == Kind.ERODIBLE:  # the snow above it
+        pos.append(np.array([[5.5 * L0, 0.0, 1.5 * L0]]))
+        kind.append(np.array([Kind.MOVING], np.int8))
+    pos = np.vstack(pos)
+    kind = np.concatenate(kind)
+    vel = np.zeros_like(pos)
+    vel[len(bed), 0] = speed
+    if neighbour_speed is not None:
+        vel[-1, 0] = neighbour_speed
+    ip, ix = build_neighbor_csr(pos, 3.4 * L0)
+    a = np.radians(slope_deg)
+    down = np.array([np.sin(a), 0.0, -np.cos(a)])
+    pressure = np.full(len(pos), 50.0)
+    mob = np.full(len(pos), mobilised)
+    return transitions(pos, vel, kind, pressure, mob, ip, ix, down, 2.1 * L0, 1.5 * L0,
+                       np.cos(np.radians(60.0)), 0.0, TAN_PHI, 0.5, 0.1, 9.81, None), len(bed)
+
+
+@pytest.mark.parametrize("slope, speed, mobilised, expected", [
+    (0.0, 0.1, True, True),     # slow, at rest on a flat bed: deposits
+    (20.0, 0.1, True, True),    # flatter than phi
+    (35.0, 0.1, True, False),   # steeper than phi without cohesion: cannot rest there
+    (0.0, 0.8, True, False),    # too fast (Eq. 23: v < 0.5 m/s)
+    (0.0, 0.1, False, False),   # never flowed (slow at release)
+])
+def test_deposition_conditions(slope, speed, mobilised, expected):
+    (deposit, erode), i = _bed_with_particle(slope, Kind.MOVING, speed, mobilised)
+    assert deposit[i] == expected
+    assert not erode.any()
+
+
+@pytest.mark.parametrize("slope, flow_speed, expected", [
+    (35.0, 1.0, True),    # flowing snow over a cover steeper than phi: entrained
+    (20.0, 1.0, False),   # below the Mohr-Coulomb threshold
+    (35.0, 0.01, False),  # snow creeping over it does not erode
+])
+def test_erosion_conditions(slope, flow_speed, expected):
+    (deposit, erode), i = _bed_with_particle(slope, Kind.ERODIBLE, 0.0,
+                                             neighbour_speed=flow_speed)
+    assert erode[i] == expected
+
+
+def test_parameters_are_checked():
+    with pytest.raises(ValueError, match="deposition_speed"):
+        ErosionDeposition(deposition_speed=0.0)
+    with pytest.raises(ValueError, match="contact_distance"):
+        ErosionDeposition(contact_distance=5.0)
+
+
+def test_improved_model_deposits_and_conserves_snow(tmp_path):
+    """Coarse stopping run (l0 = 2 cm, 2 s): the improved model leaves a deposit at rest, the
+    mass balance closes in every row of timeseries.csv, and the summary has the totals."""
+    import json
+
+    from snowmps.output.timeseries import read_timeseries
+
+    case = slope_runout(spacing=0.02, end_time=2.0)
+    snow0 = case.state.count(Kind.MOVING)
+    summary = Simulation(case, tmp_path, progress=False, write_snapshots=False).run()
+    ts = read_timeseries(tmp_path / "timeseries.csv")
+    total = ts["moving"] + ts["erodible"]
+    assert (total == snow0).all() and (ts["snow_total"] == snow0).all()
+    assert (ts["moving"] == snow0 - ts["deposited_total"] + ts["eroded_total"]).all()
+    assert (np.diff(ts["deposited_total"]) == ts["deposited"][1:]).all()
+    mb = json.loads((tmp_path / "summary.json").read_text())["mass_balance"]
+    assert mb["deposited_particles"] == summary["mass_balance"]["deposited_particles"] > 0
+    assert ts["erodible"][-1] > 0.5 * total[0]  # most of the snow has come to rest
+    assert ts["kinetic_energy_J"][-1] < 0.01 * ts["kinetic_energy_J"].max()
+
+
+def test_erosion_threshold_static_against_flowing(tmp_path):
+    static = covered_slope(slope_deg=20.0, end_time=0.6)
+    flowing = covered_slope(slope_deg=35.0, viscosity=0.012, end_time=0.6)
+    eroded = []
+    for case in (static, flowing):
+        s = Simulation(case, None, progress=False).run()
+        eroded.append(s["mass_balance"]["entrained_particles"])
+    assert eroded[0] == 0
+    assert eroded[1] > 0
+
+
+def test_erosion_threshold_cohesion_value():
+    # h_c = c / (rho g cos(theta) (tan(theta) - tan(phi))) inverts _cohesion
+    c = erosion_threshold._cohesion(0.04)
+    t = np.radians(35.0)
+    assert c / (200 * 9.81 * np.cos(t) * (np.tan(t) - TAN_PHI)) == pytest.approx(0.04)
