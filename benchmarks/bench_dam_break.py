@@ -87,6 +87,8 @@ def main() -> None:
     p.add_argument("--solver", default=None)
     p.add_argument("--rtol", type=float, default=None)
     p.add_argument("--radius-laplacian", type=float, default=None)
+    p.add_argument("--viscous-scheme", default=None, choices=("auto", "explicit", "implicit"),
+                   help="force the viscous scheme (default auto: explicit for water)")
     p.add_argument("--advance-to", type=float, default=0.0,
                    help="simulated time (s) to run untimed before measuring (default 0: the "
                         "first steps after release)")
@@ -99,6 +101,8 @@ def main() -> None:
         options["solver_rtol"] = args.rtol
     if args.radius_laplacian:
         options["radius_laplacian"] = args.radius_laplacian
+    if args.viscous_scheme:
+        options["viscous_scheme"] = args.viscous_scheme
     if args.one:
         print(json.dumps(measure(args.particles[0], args.steps, args.warmup, options,
                                  args.advance_to)))
@@ -109,7 +113,8 @@ def main() -> None:
                "--steps", str(args.steps), "--warmup", str(args.warmup),
                "--advance-to", str(args.advance_to)]
         for flag, val in (("--solver", args.solver), ("--rtol", args.rtol),
-                          ("--radius-laplacian", args.radius_laplacian)):
+                          ("--radius-laplacian", args.radius_laplacian),
+                          ("--viscous-scheme", args.viscous_scheme)):
             if val:
                 cmd += [flag, str(val)]
         out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout

@@ -27,7 +27,7 @@ def spacing_for(target: int) -> float:
     return sp
 
 
-def measure(target, steps, warmup, advance_to, scheme):
+def measure(target, steps, warmup, advance_to, scheme, viscous_solver="amg-cg"):
     import numpy as np
 
     from snowmps.cases.slope import snow_block
@@ -36,7 +36,7 @@ def measure(target, steps, warmup, advance_to, scheme):
     from snowmps.timestep import STAGES, Workspace, step
 
     sp = spacing_for(target)
-    case = snow_block(spacing=sp, viscous_scheme=scheme)
+    case = snow_block(spacing=sp, viscous_scheme=scheme, viscous_solver=viscous_solver)
     m, s = case.model, case.state
     work = Workspace(m)
 
@@ -67,6 +67,7 @@ def measure(target, steps, warmup, advance_to, scheme):
                 totals[key] += v
     n = s.size
     return dict(particles=n, counts=s.counts(), spacing_m=sp, steps=steps, scheme=scheme,
+                viscous_solver=viscous_solver, viscous_setups=work.viscous_solver.setups,
                 implicit_steps=implicit, particle_steps_per_second=n * steps / t_all,
                 seconds_per_step=t_all / steps,
                 stage_seconds_per_step={k: v / steps for k, v in totals.items()},
@@ -86,11 +87,13 @@ def main() -> None:
                    help="simulated time (s) run untimed before measuring (default 0.1)")
     p.add_argument("--scheme", default="auto", choices=("auto", "implicit", "explicit"),
                    help="viscous scheme (explicit is limited by the viscous time step)")
+    p.add_argument("--viscous-solver", default="amg-cg", choices=("amg-cg", "jacobi-cg"))
     args = p.parse_args()
-    r = measure(args.particles, args.steps, args.warmup, args.advance_to, args.scheme)
+    r = measure(args.particles, args.steps, args.warmup, args.advance_to, args.scheme,
+                args.viscous_solver)
     stages = ", ".join(f"{k} {v * 1e3:.0f}" for k, v in r["stage_seconds_per_step"].items())
     print(f"{r['particles']} particles (l0 = {r['spacing_m'] * 1e3:.2f} mm, "
-          f"{r['counts']['moving']} snow), scheme {r['scheme']} "
+          f"{r['counts']['moving']} snow), scheme {r['scheme']}, {r['viscous_solver']} "
           f"({r['implicit_steps']}/{r['steps']} steps implicit): "
           f"{r['particle_steps_per_second']:,.0f} particle-steps/s, "
           f"{r['seconds_per_step'] * 1e3:.0f} ms/step")
@@ -99,6 +102,7 @@ def main() -> None:
           f"{r['explicit_viscous_dt_limit_s']:.3g} s (eta'_max {r['max_viscosity_Pa_s']:.3g} "
           f"Pa s): {r['mean_dt_s'] / r['explicit_viscous_dt_limit_s']:,.0f} x larger")
     print(f"  viscous-solve iterations (all components) {r['mean_viscous_iterations']:.1f}, "
+          f"viscous preconditioner set-ups {r['viscous_setups']}, "
           f"max speed {r['max_speed_m_s']:.2f} m/s at t = {r['simulated_time_s']:.3f} s, "
           f"peak memory {r['peak_rss_MiB']:.0f} MiB")
     print(json.dumps(r))

@@ -46,10 +46,10 @@ def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="snowmps", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True)
 
-    from .cases.tanks import CASES
+    from .cases import CASE_NAMES
 
     r = sub.add_parser("run", help="run a built-in case into an output folder")
-    r.add_argument("case", choices=sorted(CASES), help="built-in case")
+    r.add_argument("case", choices=CASE_NAMES, help="built-in case")
     r.add_argument("--dim", type=int, choices=(2, 3), default=2, help="dimension (default 2)")
     r.add_argument("--spacing", type=_positive("--spacing"), help="particle spacing l0 (m)")
     r.add_argument("--end-time", type=_positive("--end-time"), help="simulated time (s)")
@@ -89,7 +89,7 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _run(args) -> int:
-    from .cases.tanks import CASES
+    from .cases import build
     from .simulation import Simulation
 
     options = {}
@@ -97,7 +97,7 @@ def _run(args) -> int:
         options["spacing"] = args.spacing
     if args.end_time is not None:
         options["end_time"] = args.end_time
-    case = CASES[args.case](dim=args.dim, **options)
+    case = build(args.case, dim=args.dim, **options)
     out = args.out or Path("runs") / f"{args.case}-{args.dim}d"
     _check_writable(out)
     sim = Simulation(case, out, output_interval=args.output_interval, progress=not args.quiet)
@@ -128,10 +128,10 @@ def _validate(args) -> int:
 
 
 def _cases(_args) -> int:
-    from .cases.tanks import CASES
+    from .cases import CASE_NAMES, describe
 
-    for name, builder in sorted(CASES.items()):
-        print(f"{name:14s} {builder.__doc__.strip().splitlines()[0]}")
+    for name in CASE_NAMES:
+        print(f"{name:14s} {describe(name)}")
     return 0
 
 

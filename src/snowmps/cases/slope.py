@@ -26,7 +26,7 @@ def snow_block(dim: int = 3, spacing: float = 0.01, slope_deg: float = 35.0,
                block_length: float = 0.3, block_height: float = 0.1, width: float = 0.2,
                chute_length: float = 1.5, rheology: str = "bingham_dilatant",
                end_time: float = 2.0, **model_options) -> Case:
-    """A block ``block_length`` x ``width`` x ``block_height`` m at the top of a chute."""
+    """Bingham-dilatant snow block sliding down a 35 deg chute (3D or 2D)."""
     kw = dict(model_options)
     kw.setdefault("rheology", Rheology(rheology, adhesive_force=SNOW["adhesive_force"],
                                        friction_angle_deg=SNOW["friction_angle_deg"]))
