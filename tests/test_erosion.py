@@ -109,3 +109,42 @@ def test_erosion_threshold_cohesion_value():
     c = erosion_threshold._cohesion(0.04)
     t = np.radians(35.0)
     assert c / (200 * 9.81 * np.cos(t) * (np.tan(t) - TAN_PHI)) == pytest.approx(0.04)
+
+
+def test_cli_runs_the_snow_case_and_rejects_3d(tmp_path, capsys):
+    import json
+
+    from snowmps.cli import main
+
+    out = tmp_path / "run"
+    assert main(["run", "slope-runout", "--spacing", "0.04", "--end-time", "0.05", "--quiet",
+                 "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "finished"
+    assert summary["model"]["erosion"]["enabled"] is True
+    assert summary["model"]["rheology"]["name"] == "bingham_dilatant"
+    assert main(["run", "slope-runout", "--dim", "3", "--quiet", "--out", str(out)]) == 2
+    assert "2D case" in capsys.readouterr().err
+
+
+def test_cover_layers_on_a_profile_and_a_run_over_them():
+    from snowmps.geometry import profile_cover_2d
+
+    xs, zs = [-1.0, 0.0, 1.5], [np.tan(np.radians(35.0)), 0.0, 0.0]
+    cover = profile_cover_2d(xs, zs, 0.01, 0.03, (0.1, 1.5))
+    flat = cover[cover[:, 0] > 0.2]
+    # three layers at l0/2, 3 l0/2, 5 l0/2 above the flat bed, spaced l0 along it
+    assert np.allclose(np.unique(np.round(flat[:, 2], 6)), [0.005, 0.015, 0.025])
+    assert len(cover) == 3 * 140
+    # a block over a cover on the slope and runout: every particle accounted for
+    case = slope_runout(spacing=0.02, cover_thickness=0.02, end_time=0.3)
+    n_cover = case.state.count(Kind.ERODIBLE)
+    assert n_cover > 0
+    d = np.sqrt(((case.state.position[:, None, :] - case.state.position[None, :, :]) ** 2)
+                .sum(axis=-1))
+    np.fill_diagonal(d, np.inf)
+    assert d.min() > 0.49 * 0.02  # no overlap between snow, cover and walls
+    s = Simulation(case, None, progress=False).run()
+    mb = s["mass_balance"]
+    assert mb["initial_erodible"] == n_cover
+    assert s["particles"]["moving"] + s["particles"]["erodible"] == n_cover + 50

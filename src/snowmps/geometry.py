@@ -96,15 +96,10 @@ def periodic_slab_walls(x_length: float, y_width: float, z_face: float, spacing:
     return pts, kind, np.abs(pts[:, 2] - z_face)
 
 
-def profile_bed_2d(xs, zs, spacing: float, layers: int, inner_layers: int):
-    """Wall layers under a 2D bed profile z(x) given as a polyline (x-z plane, y = 0).
-
-    Surface points are spaced l0 along the profile (starting l0/2 from its first vertex);
-    layer k (k = 0, 1, ...) lies (k + 1/2) l0 below the surface along the local normal, the
-    first ``inner_layers`` as inner-wall particles, the rest dummy walls. Where layers of two
-    segments crowd (a concave bend) particles closer than 0.5 l0 to an earlier one are
-    dropped; at a convex bend the layers fan out. Returns positions, kinds and depths (m).
-    """
+def profile_surface_2d(xs, zs, spacing: float):
+    """Points every l0 along a 2D polyline profile (starting l0/2 from its first vertex) and
+    their unit normals, pointing to the left of the direction of travel (up for a profile
+    running in +x). Returns (points (n, 2) as x, z; normals (n, 2))."""
     xs = np.asarray(xs, float)
     zs = np.asarray(zs, float)
     seg = np.diff(np.column_stack([xs, zs]), axis=0)
@@ -116,20 +111,50 @@ def profile_bed_2d(xs, zs, spacing: float, layers: int, inner_layers: int):
     k = np.clip(np.searchsorted(cum, s, side="right") - 1, 0, len(seg) - 1)
     t = seg[k] / seg_len[k, None]
     surface = np.column_stack([xs[k], zs[k]]) + t * (s - cum[k])[:, None]
-    normal = np.column_stack([-t[:, 1], t[:, 0]])  # points up for a profile running in +x
-    pts, kinds, depths = [], [], []
-    for layer in range(layers):
-        d = (layer + 0.5) * spacing
-        pts.append(surface - d * normal)
-        kinds.append(np.full(len(s), Kind.INNER_WALL if layer < inner_layers else Kind.DUMMY_WALL,
-                             np.int8))
-        depths.append(np.full(len(s), d))
-    pts = np.vstack(pts)
-    kinds = np.concatenate(kinds)
-    depths = np.concatenate(depths)
+    return surface, np.column_stack([-t[:, 1], t[:, 0]])
+
+
+def _offset_layers(surface, normal, offsets):
+    """Copies of the surface points moved by each offset (m) along the normal, as 3D (y = 0)
+    points with the offset of each; points closer than l0/2 to an earlier one are dropped
+    (the crowded side of a bend)."""
+    pts = np.vstack([surface + d * normal for d in offsets])
+    off = np.repeat(np.asarray(offsets, float), len(surface))
+    spacing = abs(offsets[1] - offsets[0]) if len(offsets) > 1 else 2 * abs(offsets[0])
     keep = _thin_out(pts, 0.5 * spacing)
-    p3 = np.column_stack([pts[keep, 0], np.zeros(keep.sum()), pts[keep, 1]])
-    return p3, kinds[keep], depths[keep]
+    return np.column_stack([pts[keep, 0], np.zeros(keep.sum()), pts[keep, 1]]), off[keep]
+
+
+def profile_bed_2d(xs, zs, spacing: float, layers: int, inner_layers: int):
+    """Wall layers under a 2D bed profile z(x) given as a polyline (x-z plane, y = 0).
+
+    Surface points are spaced l0 along the profile (:func:`profile_surface_2d`); layer k
+    (k = 0, 1, ...) lies (k + 1/2) l0 below the surface along the local normal, the first
+    ``inner_layers`` as inner-wall particles, the rest dummy walls. Where layers of two
+    segments crowd (a bend) particles closer than 0.5 l0 to an earlier one are dropped; on
+    the other side of a bend the layers fan out. Returns positions, kinds and depths (m).
+    """
+    surface, normal = profile_surface_2d(xs, zs, spacing)
+    pts, off = _offset_layers(surface, normal, [-(k + 0.5) * spacing for k in range(layers)])
+    depth = -off
+    kind = np.where(depth < inner_layers * spacing, Kind.INNER_WALL,
+                    Kind.DUMMY_WALL).astype(np.int8)
+    return pts, kind, depth
+
+
+def profile_cover_2d(xs, zs, spacing: float, thickness: float, x_range=None):
+    """An erodible snow cover ``thickness`` m thick (measured normal to the bed) on a 2D bed
+    profile: layers (k + 1/2) l0 above the surface, k < round(thickness / l0), optionally only
+    where ``x_range[0] <= x < x_range[1]``. Returns positions."""
+    n = int(round(thickness / spacing))
+    if n < 1:
+        raise ValueError(f"cover thickness {thickness} m is less than one particle spacing "
+                         f"({spacing} m)")
+    surface, normal = profile_surface_2d(xs, zs, spacing)
+    pts, _ = _offset_layers(surface, normal, [(k + 0.5) * spacing for k in range(n)])
+    if x_range is not None:
+        pts = pts[(pts[:, 0] >= x_range[0]) & (pts[:, 0] < x_range[1])]
+    return pts
 
 
 def _thin_out(points: np.ndarray, distance: float) -> np.ndarray:

@@ -62,7 +62,9 @@ def snow_block(dim: int = 3, spacing: float = 0.01, slope_deg: float = 35.0,
 def slope_runout(spacing: float = 0.01, slope_deg: float = 35.0, slope_length: float = 1.0,
                  runout_length: float = 1.5, block_length: float = 0.2,
                  block_height: float = 0.1, rheology: str = "bingham_dilatant",
-                 erosion: bool = True, end_time: float = 4.0, **model_options) -> Case:
+                 erosion: bool = True, cover_thickness: float = 0.0,
+                 cover_x_range: tuple | None = None, end_time: float = 4.0,
+                 **model_options) -> Case:
     """2D: a snow block released at the top of a slope that ends in a flat runout.
 
     The bed is a polyline (vertical back wall, slope of ``slope_length`` m along the slope,
@@ -70,8 +72,11 @@ def slope_runout(spacing: float = 0.01, slope_deg: float = 35.0, slope_length: f
     (:func:`snowmps.geometry.profile_bed_2d`); gravity is vertical. ``rheology`` and
     ``erosion`` select the paper's two models: "bingham" without erosion-deposition (the
     Bingham-only model) or "bingham_dilatant" with it (the improved model, Figs. 9-10).
+    ``cover_thickness`` (m, normal to the bed) lays an erodible cover on the slope and the
+    runout (only where ``cover_x_range[0] <= x < cover_x_range[1]`` if given; the block
+    then starts on top of the cover).
     """
-    from ..geometry import profile_bed_2d, rotated_block
+    from ..geometry import profile_bed_2d, profile_cover_2d, rotated_block
     from ..physics.erosion import ErosionDeposition
 
     kw = dict(model_options)
@@ -89,13 +94,22 @@ def slope_runout(spacing: float = 0.01, slope_deg: float = 35.0, slope_length: f
     xs = [x0, x0, 0.0, runout_length, runout_length]
     zs = [z0 + wall_h, z0, 0.0, 0.0, wall_h]
     walls, kind, depth = profile_bed_2d(xs, zs, spacing, layers, inner)
+    cover = np.zeros((0, 3))
+    lift = 0.0
+    if cover_thickness > 0.0:
+        cover = profile_cover_2d(xs[1:-1], zs[1:-1], spacing, cover_thickness, cover_x_range)
+        lift = round(cover_thickness / spacing) * spacing
+        if cover_x_range is not None and not cover_x_range[0] <= x0 + spacing < cover_x_range[1]:
+            lift = 0.0  # the block does not start over the cover
     start = spacing  # one l0 below the back wall's corner
-    snow = rotated_block([x0 + start * np.cos(a), z0 - start * np.sin(a)], block_length,
+    snow = rotated_block([x0 + start * np.cos(a) + lift * np.sin(a),
+                          z0 - start * np.sin(a) + lift * np.cos(a)], block_length,
                          block_height, slope_deg, spacing)
-    pos = np.vstack([snow, walls])
-    kinds = np.concatenate([np.full(len(snow), Kind.MOVING, np.int8), kind])
-    state = ParticleState.from_positions(pos, kinds,
-                                         np.concatenate([np.zeros(len(snow)), depth]))
+    pos = np.vstack([snow, cover, walls])
+    kinds = np.concatenate([np.full(len(snow), Kind.MOVING, np.int8),
+                            np.full(len(cover), Kind.ERODIBLE, np.int8), kind])
+    state = ParticleState.from_positions(
+        pos, kinds, np.concatenate([np.zeros(len(snow) + len(cover)), depth]))
     model_name = "improved" if erosion else "bingham-only"
     return Case(
         name="slope-runout",
@@ -107,5 +121,6 @@ def slope_runout(spacing: float = 0.01, slope_deg: float = 35.0, slope_length: f
         parameters=dict(slope_deg=slope_deg, slope_length=slope_length,
                         runout_length=runout_length, block_length=block_length,
                         block_height=block_height, **SNOW, rheology=rheology,
-                        erosion=erosion, model_name=model_name),
+                        erosion=erosion, model_name=model_name,
+                        cover_thickness=float(lift if cover_thickness > 0 else 0.0)),
     )
