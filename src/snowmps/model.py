@@ -31,7 +31,7 @@ class MPSModel:
     viscosity_mean: str = "midpoint"  # pair viscosity eta_ij (physics/viscosity.py)
     # mirrored no-slip walls (Morris et al. 1997): cap of beta = 1 + d_wall / d_fluid; 1 = off
     wall_mirror_beta_max: float = 6.0
-    viscous_solver: str = "amg-cg"
+    viscous_solver: str = "jacobi-cg"  # measured faster than amg-cg (docs/performance.md)
     viscous_rtol: float = 1e-8
     gravity: tuple = (0.0, 0.0, -9.81)  # m/s^2
     radius_density: float = 2.1  # r_e for Eq. 7 and Eq. 4, in units of l0

@@ -25,8 +25,12 @@ SNOW = dict(density=200.0, viscosity=0.012, adhesive_force=0.0, friction_angle_d
 def snow_block(dim: int = 3, spacing: float = 0.01, slope_deg: float = 35.0,
                block_length: float = 0.3, block_height: float = 0.1, width: float = 0.2,
                chute_length: float = 1.5, rheology: str = "bingham_dilatant",
-               end_time: float = 2.0, **model_options) -> Case:
-    """Bingham-dilatant snow block sliding down a 35 deg chute (3D or 2D)."""
+               cover_thickness: float = 0.0, end_time: float = 2.0,
+               **model_options) -> Case:
+    """Bingham-dilatant snow block sliding down a 35 deg chute (3D or 2D).
+
+    ``cover_thickness`` (m) lays an erodible cover over the whole chute floor; the block
+    then rests on it."""
     kw = dict(model_options)
     kw.setdefault("rheology", Rheology(rheology, adhesive_force=SNOW["adhesive_force"],
                                        friction_angle_deg=SNOW["friction_angle_deg"]))
@@ -42,20 +46,24 @@ def snow_block(dim: int = 3, spacing: float = 0.01, slope_deg: float = 35.0,
     w = snap(width, spacing, "width")
     length = snap(chute_length, spacing, "chute_length")
     height = snap(2 * block_height, spacing, "chute wall height")
-    snow = lattice_block([0, 0, 0], [lb, w, hb], spacing, dim)
+    tc = snap(cover_thickness, spacing, "cover_thickness") if cover_thickness > 0 else 0.0
+    snow = lattice_block([0, 0, tc], [lb, w, tc + hb], spacing, dim)
+    cover = lattice_block([0, 0, 0], [length, w, tc], spacing, dim) if tc else np.zeros((0, 3))
     walls, kind, depth = tank_walls([0, 0, 0], [length, w, height], spacing, dim, layers, inner,
                                     with_depth=True)
-    pos = np.vstack([snow, walls])
-    kinds = np.concatenate([np.full(len(snow), Kind.MOVING, np.int8), kind])
-    state = ParticleState.from_positions(pos, kinds, np.concatenate([np.zeros(len(snow)),
-                                                                     depth]))
+    pos = np.vstack([snow, cover, walls])
+    kinds = np.concatenate([np.full(len(snow), Kind.MOVING, np.int8),
+                            np.full(len(cover), Kind.ERODIBLE, np.int8), kind])
+    state = ParticleState.from_positions(
+        pos, kinds, np.concatenate([np.zeros(len(snow) + len(cover)), depth]))
     return Case(
         name="snow-block",
         description=f"{dim}D snow block {lb} x {w} x {hb} m on a {slope_deg} deg chute "
                     f"{length} m long ({rheology})",
         model=model, state=state, end_time=end_time, output_interval=0.1,
         parameters=dict(slope_deg=slope_deg, block_length=lb, block_height=hb, width=w,
-                        chute_length=length, **SNOW, rheology=rheology),
+                        chute_length=length, **SNOW, rheology=rheology,
+                        cover_thickness=tc),
     )
 
 
