@@ -46,11 +46,11 @@ def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="snowmps", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True)
 
-    from .cases import CASE_NAMES
-
-    r = sub.add_parser("run", help="run a built-in case into an output folder")
-    r.add_argument("case", choices=CASE_NAMES, help="built-in case")
-    r.add_argument("--dim", type=int, choices=(2, 3), default=2, help="dimension (default 2)")
+    r = sub.add_parser("run", help="run a scenario file, a built-in scenario or a built-in case")
+    r.add_argument("case", help="scenario file (.toml), built-in scenario or case "
+                               "(snowmps cases)")
+    r.add_argument("--dim", type=int, choices=(2, 3), default=None,
+                   help="dimension (cases: default 2; scenarios: the file's)")
     r.add_argument("--spacing", type=_positive("--spacing"), help="particle spacing l0 (m)")
     r.add_argument("--end-time", type=_positive("--end-time"), help="simulated time (s)")
     r.add_argument("--output-interval", type=_positive("--output-interval"),
@@ -65,7 +65,15 @@ def _parser() -> argparse.ArgumentParser:
     v.add_argument("--out", type=Path, help="output folder (default validation/output/NAME)")
     v.add_argument("--quiet", action="store_true", help="no progress bar")
 
-    sub.add_parser("cases", help="list the built-in cases")
+    sub.add_parser("cases", help="list the built-in scenarios and cases")
+
+    c = sub.add_parser("check", help="validate a scenario without running it, print a summary")
+    c.add_argument("scenario", help="scenario file (.toml) or built-in scenario")
+    c.add_argument("--spacing", type=_positive("--spacing"), help="override spacing_m (m)")
+
+    sc = sub.add_parser("schema", help="print the scenario JSON schema")
+    sc.add_argument("--markdown", action="store_true",
+                    help="the scenario reference as Markdown (docs/scenarios-reference.md)")
 
     pl = sub.add_parser("plot", help="figures: 'rheology' draws the constitutive law (Fig. 4)")
     pl.add_argument("what", choices=("rheology",))
@@ -88,17 +96,44 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
+def _scenario_case(name: str, spacing=None, end_time=None, dim=None):
+    from .scenario import load_scenario
+    from .scenario.build import build_case
+
+    sc = load_scenario(name)
+    changes = {k: v for k, v in (("spacing_m", spacing), ("end_time_s", end_time), ("dim", dim))
+               if v is not None}
+    if changes:
+        from .scenario.load import parse_scenario
+
+        sc = parse_scenario({**sc.model_dump(mode="json", exclude_none=True), **changes},
+                            name)
+    return build_case(sc)
+
+
+def _is_case(name: str) -> bool:
+    from .cases import CASE_NAMES
+
+    return name in CASE_NAMES
+
+
 def _run(args) -> int:
     from .cases import build
     from .simulation import Simulation
 
-    options = {}
-    if args.spacing is not None:
-        options["spacing"] = args.spacing
-    if args.end_time is not None:
-        options["end_time"] = args.end_time
-    case = build(args.case, dim=args.dim, **options)
-    out = args.out or Path("runs") / f"{args.case}-{args.dim}d"
+    if _is_case(args.case):
+        options = {}
+        if args.spacing is not None:
+            options["spacing"] = args.spacing
+        if args.end_time is not None:
+            options["end_time"] = args.end_time
+        dim = args.dim or 2
+        case = build(args.case, dim=dim, **options)
+        default_out = Path("runs") / f"{args.case}-{dim}d"
+    else:
+        case = _scenario_case(args.case, args.spacing, args.end_time, args.dim)
+        default_out = Path("runs") / case.name
+    out = args.out or default_out
     _check_writable(out)
     sim = Simulation(case, out, output_interval=args.output_interval, progress=not args.quiet)
     print(sim, file=sys.stderr)
@@ -129,9 +164,44 @@ def _validate(args) -> int:
 
 def _cases(_args) -> int:
     from .cases import CASE_NAMES, describe
+    from .scenario import load_scenario
+    from .scenario.load import builtin_names
 
+    print("scenarios (snowmps run NAME, snowmps check NAME):")
+    for name in builtin_names():
+        print(f"  {name:22s} {load_scenario(name).description}")
+    print("cases (snowmps run NAME --dim 2|3):")
     for name in CASE_NAMES:
-        print(f"{name:14s} {describe(name)}")
+        print(f"  {name:22s} {describe(name)}")
+    return 0
+
+
+def _check(args) -> int:
+    import json
+
+    from .scenario.build import summary
+
+    case = _scenario_case(args.scenario, args.spacing)
+    s = summary(case)
+    print(f"{args.scenario}: valid. {s['particles']:,} particles "
+          f"({', '.join(f'{k} {v:,}' for k, v in s['counts'].items())}), "
+          f"domain {s['domain_m']['lo']} .. {s['domain_m']['hi']} m, "
+          f"estimated memory {s['estimated_memory_MiB']:,} MiB")
+    print(json.dumps(s))
+    return 0
+
+
+def _schema(args) -> int:
+    import json
+
+    from .scenario.schema import Scenario
+
+    if args.markdown:
+        from .scenario.reference import markdown
+
+        print(markdown())
+    else:
+        print(json.dumps(Scenario.model_json_schema(), indent=2))
     return 0
 
 
@@ -163,7 +233,8 @@ def _check_writable(folder: Path) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
-    handlers = {"run": _run, "validate": _validate, "cases": _cases, "plot": _plot}
+    handlers = {"run": _run, "validate": _validate, "cases": _cases, "plot": _plot,
+                "check": _check, "schema": _schema}
     try:
         return handlers[args.command](args)
     except (UsageError, ValueError) as e:

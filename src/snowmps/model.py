@@ -58,6 +58,8 @@ class MPSModel:
     solver: str = "amg-cg"
     solver_rtol: float = 1e-8
     solver_maxiter: int = 2000
+    # inner walls take part in the pressure equation only where the snow can reach them
+    active_walls_only: bool = True
     skin: float = 0.3  # Verlet skin of the neighbour list, in units of l0
     resort_interval: int = 20  # reorder particles by cell every this many list builds
     # Periodic boundaries (minimum image, docs/numerics.md): along axis k with

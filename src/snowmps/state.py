@@ -30,7 +30,7 @@ class Kind(IntEnum):
 
 KIND_NAMES = {k: k.name.lower() for k in Kind}
 PER_PARTICLE_SCALARS = ("pressure", "number_density", "particle_id", "free_surface",
-                        "shear_rate", "viscosity", "wall_depth", "mobilised")
+                        "shear_rate", "viscosity", "wall_depth", "mobilised", "tag")
 
 
 @dataclass
@@ -54,6 +54,7 @@ class ParticleState:
     # wall face (0 = unknown or not a wall): the mirrored no-slip condition uses it
     mobilised: np.ndarray = field(default=None)  # (N,) bool: has moved faster than the
     # deposition speed since the start (physics/erosion.py)
+    tag: np.ndarray = field(default=None)  # (N,) int16: obstacle index (-1: none)
 
     def __post_init__(self) -> None:
         n = len(self.kind)
@@ -67,6 +68,8 @@ class ParticleState:
             self.wall_depth = np.zeros(n)
         if self.mobilised is None:
             self.mobilised = np.zeros(n, dtype=np.bool_)
+        if self.tag is None:
+            self.tag = np.full(n, -1, dtype=np.int16)
         for name in ("position", "velocity"):
             if getattr(self, name).shape != (n, 3):
                 raise ValueError(f"{name} must have shape ({n}, 3)")

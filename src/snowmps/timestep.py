@@ -32,6 +32,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 
 from .model import MPSModel
@@ -126,7 +127,12 @@ def step(state: ParticleState, model: MPSModel, work: Workspace, dt: float) -> S
     work.prepare(state)
     kind = state.kind
     moving = kind == Kind.MOVING
-    has_pressure = moving | (kind == Kind.INNER_WALL) | (kind == Kind.ERODIBLE)
+    erodible = kind == Kind.ERODIBLE
+    inner = kind == Kind.INNER_WALL
+    if model.active_walls_only:  # walls out of reach of the snow carry no pressure
+        inner = active_walls(inner, moving | erodible, work.neighbors.indptr,
+                             work.neighbors.indices)
+    has_pressure = moving | inner | erodible
     everyone = np.ones(state.size, dtype=np.bool_)
     nb = work.neighbors
     lap("neighbors")
@@ -226,6 +232,25 @@ def step(state: ParticleState, model: MPSModel, work: Workspace, dt: float) -> S
         lap("erosion")
     return StepInfo(dt, info, collisions, int(dirichlet.sum()), seconds=seconds, viscous=viscous,
                     deposited=deposited, eroded=eroded)
+
+
+@numba.njit(parallel=True, cache=True)
+def active_walls(inner, fluid, indptr, indices):
+    """Inner-wall particles with a fluid (moving or erodible) particle in their neighbour list.
+
+    The list reaches r_e,lap + skin, beyond the r_e of the pressure gradient, so a wall
+    particle outside it influences no fluid particle in this step; leaving it out of the
+    pressure equation is exact for the fluid up to its effect on the active walls' own
+    Laplacian at the edge of the active zone. In a chute the walls outside the snow's reach are
+    most of the particles (docs/performance.md)."""
+    out = np.zeros(inner.shape[0], dtype=np.bool_)
+    for i in numba.prange(inner.shape[0]):
+        if inner[i]:
+            for k in range(indptr[i], indptr[i + 1]):
+                if fluid[indices[k]]:
+                    out[i] = True
+                    break
+    return out
 
 
 def erosion_deposition(state: ParticleState, model: MPSModel, nb: NeighborList,

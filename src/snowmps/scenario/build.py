@@ -1,0 +1,149 @@
+"""Scenario -> runnable :class:`snowmps.cases.base.Case` (model + initial state).
+
+Frames: x runs down the chute (horizontal), y across, z up; gravity is vertical. Releases are
+blocks lying on the slope, covers lie on the bed normal to it, obstacles stand on the flat
+runout (docs/scenarios.md).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..cases.base import Case
+from ..geometry import (_thin_out, inner_wall_layers_needed, profile_cover_2d, rotated_block,
+                        wall_layers_needed)
+from ..model import MPSModel
+from ..physics.erosion import ErosionDeposition
+from ..physics.rheology import Rheology
+from ..state import Kind, ParticleState
+from .chute import _across, chute_profile, chute_walls
+from .load import ScenarioError
+from .obstacles import BUILDERS
+from .schema import Scenario
+
+BYTES_PER_PARTICLE = 4500  # measured: 433 MiB peak at 100k particles (docs/performance.md)
+
+
+def build_model(sc: Scenario) -> MPSModel:
+    s, n = sc.snow, sc.numerics
+    return MPSModel(
+        dim=sc.dim, spacing=sc.spacing_m, density=s.density_kg_m3,
+        kinematic_viscosity=s.plastic_viscosity_pa_s / s.density_kg_m3,
+        gravity=(0.0, 0.0, -9.81),
+        rheology=Rheology(s.rheology, adhesive_force=s.adhesive_force_pa,
+                          friction_angle_deg=s.friction_angle_deg,
+                          stress_growth=s.stress_growth_s,
+                          switching_shear_rate=s.switching_shear_rate_1_s,
+                          dilatant_coefficient=s.dilatant_coefficient_pa_s2),
+        erosion=ErosionDeposition(enabled=sc.erosion.enabled,
+                                  deposition_speed=sc.erosion.deposition_speed_m_s,
+                                  erosion_speed=sc.erosion.erosion_speed_m_s,
+                                  contact_distance=sc.erosion.contact_distance_l0),
+        courant=n.courant, gravity_courant=n.gravity_courant, max_dt=n.max_dt_s,
+        radius_density=n.radius_density_l0, radius_laplacian=n.radius_laplacian_l0,
+        solver=n.pressure_solver, solver_rtol=n.pressure_rtol, viscous_scheme=n.viscous_scheme)
+
+
+def _release(r, t, slope_deg, width, l0, dim, lift):
+    a = np.radians(slope_deg)
+    if r.distance_from_top_m + r.length_m > t.slope_length_m + 1e-9:
+        raise ScenarioError(f"release: distance_from_top_m + length_m = "
+                            f"{r.distance_from_top_m + r.length_m:g} m is beyond the slope "
+                            f"({t.slope_length_m:g} m long)")
+    w = width if r.width_m is None else r.width_m
+    if w > width + 1e-9:
+        raise ScenarioError(f"release: width_m = {w:g} m is wider than the chute "
+                            f"({width:g} m)")
+    z0 = t.slope_length_m * np.sin(a)
+    d = max(r.distance_from_top_m, l0)  # clear of the back wall
+    origin = [d * np.cos(a) + lift * np.sin(a), z0 - d * np.sin(a) + lift * np.cos(a)]
+    block = rotated_block(origin, min(r.length_m, t.slope_length_m - d), r.thickness_m,
+                          slope_deg, l0)
+    pts = _across(block, width, l0, dim)
+    if dim == 3 and w < width:
+        pts = pts[np.abs(pts[:, 1] - 0.5 * width) < 0.5 * w]
+    return pts
+
+
+def build_case(sc: Scenario) -> Case:
+    model = build_model(sc)
+    l0, dim, t = sc.spacing_m, sc.dim, sc.terrain
+    inner = inner_wall_layers_needed(model.radius_density)
+    layers = wall_layers_needed(model.radius_density, model.radius_laplacian, inner)
+    width = round(t.width_m / l0) * l0
+    if width < l0:
+        raise ScenarioError(f"terrain.width_m = {t.width_m} m is less than one particle "
+                            f"spacing ({l0} m)")
+    xs, zs = chute_profile(t.slope_deg, t.slope_length_m, t.runout_length_m,
+                           t.side_wall_height_m)
+    walls, wall_kind, wall_depth = chute_walls(xs, zs, width, l0, dim, layers, inner,
+                                               t.side_wall_height_m)
+    x1, x_end = xs[2], xs[-1]
+
+    parts = []  # (positions, kinds, depths, tags)
+    names = []
+    for k, o in enumerate(sc.obstacles):
+        if hasattr(o, "position_x_m") and not (x1 <= o.position_x_m < x_end):
+            raise ScenarioError(f"obstacles.{k} ({o.name}): position_x_m = {o.position_x_m:g} m "
+                                f"must be on the runout, in [{x1:.4g}, {x_end:.4g}) m")
+        p, kd, dp = BUILDERS[o.type](o, width, l0, dim, inner)
+        if len(p) == 0:
+            raise ScenarioError(f"obstacles.{k} ({o.name}): smaller than one particle spacing "
+                                f"({l0} m); make it larger or the spacing finer")
+        parts.append((p, kd, dp, np.full(len(p), k, np.int16)))
+        names.append(o.name)
+    obstacle_pts = np.vstack([p[0] for p in parts]) if parts else np.zeros((0, 3))
+
+    cover = np.zeros((0, 3))
+    lift = 0.0
+    if sc.cover is not None:
+        c = sc.cover
+        cover = _across(profile_cover_2d(xs[1:-1], zs[1:-1], l0, c.thickness_m,
+                                         (c.from_x_m, c.to_x_m)), width, l0, dim)
+        if len(obstacle_pts):
+            cover = cover[_far_from(cover, obstacle_pts, 0.5 * l0)]
+        if c.from_x_m <= l0 < c.to_x_m:
+            lift = round(c.thickness_m / l0) * l0
+
+    snow = np.vstack([_release(r, t, t.slope_deg, width, l0, dim, lift) for r in sc.release])
+    if len(obstacle_pts) and not _far_from(snow, obstacle_pts, 0.5 * l0).all():
+        raise ScenarioError("release overlaps an obstacle; move the obstacle or the release")
+    if len(snow) != _thin_out(snow, 0.5 * l0).sum():
+        raise ScenarioError("release areas overlap each other")
+
+    pos = [snow, cover, walls] + [p[0] for p in parts]
+    kind = [np.full(len(snow), Kind.MOVING, np.int8), np.full(len(cover), Kind.ERODIBLE, np.int8),
+            wall_kind] + [p[1] for p in parts]
+    depth = [np.zeros(len(snow) + len(cover)), wall_depth] + [p[2] for p in parts]
+    tag = [np.full(len(snow) + len(cover) + len(walls), -1, np.int16)] + [p[3] for p in parts]
+    state = ParticleState.from_positions(np.vstack(pos), np.concatenate(kind),
+                                         np.concatenate(depth))
+    state.tag = np.concatenate(tag)
+    return Case(name=sc.name, description=sc.description or sc.name, model=model, state=state,
+                end_time=sc.end_time_s, output_interval=sc.output.interval_s,
+                flow_direction=np.array([1.0, 0.0, 0.0]), front_origin=0.0,
+                parameters=dict(scenario=sc.model_dump(mode="json"), obstacles=names,
+                                wall_layers=layers, runout_start_x_m=float(x1),
+                                chute_end_x_m=float(x_end)))
+
+
+def _far_from(points, others, distance):
+    from scipy.spatial import cKDTree
+
+    d, _ = cKDTree(others).query(points, k=1)
+    return d >= distance
+
+
+def summary(case: Case) -> dict:
+    """What ``snowmps check`` prints: counts per kind, domain size, estimated memory."""
+    s = case.state
+    lo, hi = s.position.min(axis=0), s.position.max(axis=0)
+    per_obstacle = {name: int((s.tag == k).sum())
+                    for k, name in enumerate(case.parameters.get("obstacles", []))}
+    return dict(name=case.name, particles=s.size, counts=s.counts(),
+                domain_m=dict(lo=lo.round(4).tolist(), hi=hi.round(4).tolist()),
+                obstacles=per_obstacle,
+                snow_mass_kg=float((s.count(Kind.MOVING) + s.count(Kind.ERODIBLE))
+                                   * case.model.particle_mass),
+                estimated_memory_MiB=round(s.size * BYTES_PER_PARTICLE / 2**20, 1),
+                end_time_s=case.end_time, spacing_m=case.model.spacing)

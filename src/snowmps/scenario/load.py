@@ -1,0 +1,74 @@
+"""Reading scenario files: TOML -> :class:`Scenario`, every problem as one clear line."""
+
+from __future__ import annotations
+
+import tomllib
+from importlib import resources
+from pathlib import Path
+
+from pydantic import ValidationError
+
+from .schema import Scenario
+
+
+class ScenarioError(ValueError):
+    """A scenario that cannot be used; the message names the file, the field and what would be
+    valid."""
+
+
+def builtin_names() -> list[str]:
+    folder = resources.files("snowmps") / "scenarios"
+    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
+
+
+def scenario_path(name_or_path: str) -> Path:
+    """A file path, or the shipped scenario of that name."""
+    p = Path(name_or_path)
+    if p.suffix == ".toml" or p.exists():
+        return p
+    folder = resources.files("snowmps") / "scenarios"
+    candidate = folder / f"{name_or_path}.toml"
+    if candidate.is_file():
+        return Path(str(candidate))
+    raise ScenarioError(f"no scenario file or built-in scenario {name_or_path!r}; built-in: "
+                        f"{', '.join(builtin_names())}")
+
+
+def _where(loc) -> str:
+    return ".".join(str(x) for x in loc if not (isinstance(x, str) and x in
+                                                 ("chute", "box", "stakes", "board")))
+
+
+def format_errors(source: str, error: ValidationError) -> str:
+    parts = []
+    for e in error.errors():
+        field = _where(e["loc"]) or "(top level)"
+        msg = e["msg"]
+        if e["type"] == "extra_forbidden":
+            msg = "unknown key (misspelled?)"
+        elif "input" in e and e["type"] not in ("missing",):
+            msg += f" (got {e['input']!r})"
+        parts.append(f"{field}: {msg}")
+    return f"{source}: " + "; ".join(parts)
+
+
+def parse_scenario(data: dict, source: str = "scenario") -> Scenario:
+    try:
+        return Scenario.model_validate(data)
+    except ValidationError as e:
+        raise ScenarioError(format_errors(source, e)) from None
+
+
+def load_scenario(name_or_path: str) -> Scenario:
+    path = scenario_path(str(name_or_path))
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        raise ScenarioError(f"{path}: file not found") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise ScenarioError(f"{path}: cannot read ({e})") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise ScenarioError(f"{path}: not valid TOML ({e})") from None
+    return parse_scenario(data, str(path))

@@ -1,0 +1,190 @@
+"""The scenario schema (pydantic): every field with its unit in its name and a valid range.
+
+Unknown or misspelled keys are errors (``extra="forbid"``). Lengths are metres, angles
+degrees, times seconds. ``snowmps schema`` prints the JSON schema; docs/scenarios.md is
+generated from it (``snowmps schema --markdown``).
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal, Union
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+
+class Strict(BaseModel):
+    # strict: no silent conversions (true -> 1.0, "0.1" -> 0.1); integers count as floats
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
+
+
+class Snow(Strict):
+    """The snow and its constitutive law (Saito et al. 2012, Eqs. 20-22; docs/rheology.md)."""
+
+    density_kg_m3: float = Field(200.0, gt=0, le=1000, description="snow density")
+    rheology: Literal["newtonian", "bingham", "bingham_dilatant"] = Field(
+        "bingham_dilatant", description="constitutive law: 'bingham' is the paper's "
+        "Bingham-only model, 'bingham_dilatant' Eq. 22")
+    plastic_viscosity_pa_s: float = Field(0.012, ge=0, le=1e6,
+                                          description="plastic (or Newtonian) viscosity eta")
+    adhesive_force_pa: float = Field(0.0, ge=0, le=1e6, description="adhesive force c in "
+                                     "tau0 = c + p tan(phi)")
+    friction_angle_deg: float = Field(24.0, ge=0, lt=90, description="inner friction angle phi")
+    stress_growth_s: float = Field(1000.0, gt=0, le=1e8,
+                                   description="stress growth coefficient m of Eq. 22")
+    switching_shear_rate_1_s: float = Field(10.0, gt=0, le=1e6,
+                                            description="switching shear rate of Eqs. 21-22")
+    dilatant_coefficient_pa_s2: float | None = Field(
+        None, gt=0, description="k of Eq. 21; omitted: continuous stress at the switch")
+
+
+class Erosion(Strict):
+    """Erosion-deposition (Eq. 23; docs/erosion.md)."""
+
+    enabled: bool = Field(True, description="false: the paper's model without erosion-"
+                          "deposition")
+    deposition_speed_m_s: float = Field(0.5, gt=0, le=100, description="Eq. 23's speed")
+    erosion_speed_m_s: float = Field(0.1, ge=0, le=100, description="speed of the snow in "
+                                     "contact needed to erode")
+    contact_distance_l0: float = Field(1.5, ge=1, le=3, description="contact distance, in "
+                                       "particle spacings")
+
+
+class Numerics(Strict):
+    """Time step and solver settings (docs/numerics.md)."""
+
+    courant: float = Field(0.2, gt=0, le=1, description="|u|max dt / l0")
+    gravity_courant: float = Field(0.03, gt=0, le=1, description="C_g in dt <= C_g sqrt(l0/g)")
+    max_dt_s: float = Field(0.01, gt=0, le=1, description="maximum time step (the paper: "
+                            "0.01 s)")
+    radius_density_l0: float = Field(2.1, gt=1, le=5, description="r_e of Eqs. 4 and 7")
+    radius_laplacian_l0: float = Field(3.1, gt=1, le=5, description="r_e of Eq. 5")
+    pressure_solver: Literal["amg-cg", "jacobi-cg"] = "amg-cg"
+    pressure_rtol: float = Field(1e-8, gt=0, lt=1, description="relative residual of the "
+                                 "pressure solve")
+    viscous_scheme: Literal["auto", "explicit", "implicit"] = "auto"
+
+
+class Chute(Strict):
+    """A straight inclined chute with a flat runout, side walls, a back wall at the top and an
+    end wall at the end of the runout. x runs down the chute (horizontal), y across, z up;
+    the top of the slope is at x = 0."""
+
+    type: Literal["chute"]
+    slope_deg: float = Field(40.0, gt=0, lt=90, description="inclination of the slope")
+    slope_length_m: float = Field(5.4, gt=0, le=100, description="length along the slope")
+    runout_length_m: float = Field(1.0, ge=0, le=100, description="flat runout length")
+    width_m: float = Field(0.3, gt=0, le=20, description="clear width between side walls")
+    side_wall_height_m: float = Field(0.2, gt=0, le=10, description="side and end wall "
+                                      "height above the bed")
+
+
+Terrain = Annotated[Union[Chute], Field(discriminator="type")]
+
+
+class BoxRelease(Strict):
+    """A block of snow lying on the slope: its extent along the slope, across it (centred) and
+    its thickness normal to the slope."""
+
+    type: Literal["box"]
+    distance_from_top_m: float = Field(0.0, ge=0, description="along the slope, from the "
+                                       "back wall to the block's upper end")
+    length_m: float = Field(gt=0, le=100, description="along the slope")
+    width_m: float | None = Field(None, gt=0, description="across; omitted: the chute width")
+    thickness_m: float = Field(gt=0, le=20, description="normal to the slope")
+
+
+Release = Annotated[Union[BoxRelease], Field(discriminator="type")]
+
+
+class Cover(Strict):
+    """An erodible snow cover on the bed between two horizontal positions x."""
+
+    thickness_m: float = Field(gt=0, le=10, description="normal to the bed")
+    from_x_m: float = Field(0.0, description="start (horizontal x)")
+    to_x_m: float = Field(1e9, description="end (horizontal x); default: to the end")
+
+    @model_validator(mode="after")
+    def _ordered(self):
+        if not self.to_x_m > self.from_x_m:
+            raise ValueError("to_x_m must be greater than from_x_m")
+        return self
+
+
+class Stakes(Strict):
+    """A row of cylindrical stakes across the runout, centred on the chute axis."""
+
+    type: Literal["stakes"]
+    name: str = Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_.-]+$")
+    position_x_m: float = Field(description="horizontal x of the row (on the runout)")
+    diameter_m: float = Field(gt=0, le=10)
+    gap_m: float = Field(gt=0, le=10, description="clear gap between neighbouring stakes")
+    height_m: float = Field(gt=0, le=50)
+
+
+class Board(Strict):
+    """A board across the runout with rectangular notches cut from its top edge."""
+
+    type: Literal["board"]
+    name: str = Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_.-]+$")
+    position_x_m: float = Field(description="horizontal x of the board's upstream face")
+    thickness_m: float = Field(gt=0, le=10)
+    height_m: float = Field(gt=0, le=50)
+    notch_width_m: float = Field(0.0, ge=0, le=10)
+    notch_depth_m: float = Field(0.0, ge=0, le=50)
+    notch_spacing_m: float = Field(0.1, gt=0, le=10, description="centre to centre")
+
+    @model_validator(mode="after")
+    def _notches_fit(self):
+        if self.notch_depth_m > self.height_m:
+            raise ValueError("notch_depth_m must not exceed height_m")
+        if self.notch_width_m >= self.notch_spacing_m and self.notch_width_m > 0:
+            raise ValueError("notch_width_m must be smaller than notch_spacing_m")
+        return self
+
+
+class Box(Strict):
+    """An axis-aligned solid box (x, y, z in the chute's frame)."""
+
+    type: Literal["box"]
+    name: str = Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_.-]+$")
+    lo_m: list[float] = Field(min_length=3, max_length=3, description="x, y, z")
+    hi_m: list[float] = Field(min_length=3, max_length=3, description="x, y, z")
+
+    @model_validator(mode="after")
+    def _ordered(self):
+        if not all(h > lo for lo, h in zip(self.lo_m, self.hi_m)):
+            raise ValueError("hi_m must exceed lo_m on every axis")
+        return self
+
+
+Obstacle = Annotated[Union[Stakes, Board, Box], Field(discriminator="type")]
+
+
+class Output(Strict):
+    interval_s: float = Field(0.1, gt=0, description="simulated time between snapshots")
+
+
+class Scenario(Strict):
+    """A snowmps scenario."""
+
+    name: str = Field(min_length=1, max_length=80, pattern=r"^[A-Za-z0-9_.-]+$")
+    description: str = ""
+    dim: Literal[2, 3] = Field(3, description="3D, or 2D in the x-z plane (a strip)")
+    spacing_m: float = Field(gt=0, le=10, description="particle spacing l0")
+    end_time_s: float = Field(gt=0, le=1e5, description="simulated time")
+    snow: Snow = Snow()
+    erosion: Erosion = Erosion()
+    numerics: Numerics = Numerics()
+    terrain: Terrain
+    release: list[Release] = Field(min_length=1)
+    cover: Cover | None = None
+    obstacles: list[Obstacle] = Field(default_factory=list)
+    output: Output = Output()
+
+    @model_validator(mode="after")
+    def _unique_obstacle_names(self):
+        names = [o.name for o in self.obstacles]
+        dup = {n for n in names if names.count(n) > 1}
+        if dup:
+            raise ValueError(f"obstacle names must be unique, repeated: {sorted(dup)}")
+        return self
