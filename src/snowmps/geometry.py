@@ -114,14 +114,14 @@ def profile_surface_2d(xs, zs, spacing: float):
     return surface, np.column_stack([-t[:, 1], t[:, 0]])
 
 
-def _offset_layers(surface, normal, offsets):
+def offset_layers(surface, normal, offsets):
     """Copies of the surface points moved by each offset (m) along the normal, as 3D (y = 0)
     points with the offset of each; points closer than l0/2 to an earlier one are dropped
     (the crowded side of a bend)."""
     pts = np.vstack([surface + d * normal for d in offsets])
     off = np.repeat(np.asarray(offsets, float), len(surface))
     spacing = abs(offsets[1] - offsets[0]) if len(offsets) > 1 else 2 * abs(offsets[0])
-    keep = _thin_out(pts, 0.5 * spacing)
+    keep = thin_out(pts, 0.5 * spacing)
     return np.column_stack([pts[keep, 0], np.zeros(keep.sum()), pts[keep, 1]]), off[keep]
 
 
@@ -135,7 +135,7 @@ def profile_bed_2d(xs, zs, spacing: float, layers: int, inner_layers: int):
     the other side of a bend the layers fan out. Returns positions, kinds and depths (m).
     """
     surface, normal = profile_surface_2d(xs, zs, spacing)
-    pts, off = _offset_layers(surface, normal, [-(k + 0.5) * spacing for k in range(layers)])
+    pts, off = offset_layers(surface, normal, [-(k + 0.5) * spacing for k in range(layers)])
     depth = -off
     kind = np.where(depth < inner_layers * spacing, Kind.INNER_WALL,
                     Kind.DUMMY_WALL).astype(np.int8)
@@ -151,13 +151,13 @@ def profile_cover_2d(xs, zs, spacing: float, thickness: float, x_range=None):
         raise ValueError(f"cover thickness {thickness} m is less than one particle spacing "
                          f"({spacing} m)")
     surface, normal = profile_surface_2d(xs, zs, spacing)
-    pts, _ = _offset_layers(surface, normal, [(k + 0.5) * spacing for k in range(n)])
+    pts, _ = offset_layers(surface, normal, [(k + 0.5) * spacing for k in range(n)])
     if x_range is not None:
         pts = pts[(pts[:, 0] >= x_range[0]) & (pts[:, 0] < x_range[1])]
     return pts
 
 
-def _thin_out(points: np.ndarray, distance: float) -> np.ndarray:
+def thin_out(points: np.ndarray, distance: float) -> np.ndarray:
     """Mask keeping each point unless it is closer than ``distance`` to an earlier kept one."""
     from scipy.spatial import cKDTree
 

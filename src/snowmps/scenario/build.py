@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..cases.base import Case
-from ..geometry import (_thin_out, inner_wall_layers_needed, profile_cover_2d, rotated_block,
+from ..geometry import (thin_out, inner_wall_layers_needed, profile_cover_2d, rotated_block,
                         wall_layers_needed)
 from ..model import MPSModel
 from ..physics.erosion import ErosionDeposition
@@ -108,7 +108,7 @@ def build_case(sc: Scenario) -> Case:
     snow = np.vstack([_release(r, t, t.slope_deg, width, l0, dim, lift) for r in sc.release])
     if len(obstacle_pts) and not _far_from(snow, obstacle_pts, 0.5 * l0).all():
         raise ScenarioError("release overlaps an obstacle; move the obstacle or the release")
-    if len(snow) != _thin_out(snow, 0.5 * l0).sum():
+    if len(snow) != thin_out(snow, 0.5 * l0).sum():
         raise ScenarioError("release areas overlap each other")
 
     pos = [snow, cover, walls] + [p[0] for p in parts]

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..geometry import _offset_layers, profile_bed_2d, profile_surface_2d
+from ..geometry import offset_layers, profile_bed_2d, profile_surface_2d
 from ..state import Kind
 
 
@@ -49,7 +49,7 @@ def chute_walls(xs, zs, width, spacing, dim, layers, inner, wall_height):
         surface, normal = profile_surface_2d(xs, zs, spacing)
         offsets = [-(k + 0.5) * spacing for k in range(layers)][::-1]
         offsets += [(k + 0.5) * spacing for k in range(int(np.ceil(wall_height / spacing)))]
-        sheet, off = _offset_layers(surface, normal, offsets)
+        sheet, off = offset_layers(surface, normal, offsets)
         below = np.maximum(-off, 0.0)
         for k in range(layers):
             dy = (k + 0.5) * spacing

@@ -22,7 +22,7 @@ import numpy as np
 from ..cases.periodic import bingham_poiseuille
 from ..simulation import Simulation
 from ..state import Kind
-from .common import ValidationResult, save_figure, write_result, write_table
+from .common import ValidationResult, layer_means, save_figure, write_result, write_table
 
 STANDARD = dict(spacing=0.005, half_width=0.05, end_time=1.5)
 PLUG_SHEAR_FRACTION = 0.01
@@ -69,16 +69,12 @@ def _run_one(dim, out_dir, spacing, end_time, average_fraction, progress, **mode
 
     def record(sim, info):
         st = sim.state
-        fluid = st.kind == Kind.MOVING
-        z = st.position[fluid, 2]
-        layer = np.clip((z / l0).astype(int), 0, n_layers - 1)
-        counts = np.maximum(np.bincount(layer, None, n_layers), 1)
-        u = np.bincount(layer, st.velocity[fluid, 0], n_layers) / counts
+        u, gdot = layer_means(st, l0, n_layers, st.velocity[:, 0], st.shear_rate)
         history["t"].append(sim.time)
         history["umax"].append(u.max())
         if sim.time >= t_avg:
             acc["u"] += u
-            acc["gdot"] += np.bincount(layer, st.shear_rate[fluid], n_layers) / counts
+            acc["gdot"] += gdot
             acc["n"] += 1
 
     sim = Simulation(case, out_dir / f"run-l0-{l0:g}", progress=progress, callbacks=[record],

@@ -7,6 +7,8 @@ import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from ..output.atomic import atomic_path, write_text
 
 
@@ -41,3 +43,14 @@ def save_figure(fig, path: Path) -> None:
 
 def write_result(out_dir: Path, result: ValidationResult) -> None:
     write_text(out_dir / "result.json", result.json_line() + "\n")
+
+
+def layer_means(state, l0: float, n_layers: int, *fields):
+    """Means of per-particle ``fields`` of the moving particles over layers of thickness l0 in
+    z (layer k: k l0 <= z < (k + 1) l0, clipped to the n_layers); one array per field."""
+    from ..state import Kind
+
+    fluid = state.kind == Kind.MOVING
+    layer = np.clip((state.position[fluid, 2] / l0).astype(int), 0, n_layers - 1)
+    counts = np.maximum(np.bincount(layer, None, n_layers), 1)
+    return [np.bincount(layer, f[fluid], n_layers) / counts for f in fields]

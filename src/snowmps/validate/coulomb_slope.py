@@ -32,7 +32,7 @@ import numpy as np
 from ..cases.periodic import slope_layer
 from ..simulation import Simulation
 from ..state import Kind
-from .common import ValidationResult, save_figure, write_result, write_table
+from .common import ValidationResult, layer_means, save_figure, write_result, write_table
 
 G = 9.81
 STANDARD = dict(spacing=0.005, depth=0.05, density=200.0, viscosity=4.0, friction_angle_deg=24.0,
@@ -80,17 +80,14 @@ def _run_case(name, out_dir, spacing, end_time, average_fraction, progress, **mo
 
     def record(sim, info):
         st = sim.state
-        fluid = st.kind == Kind.MOVING
-        z = st.position[fluid, 2]
-        layer = np.clip((z / l0).astype(int), 0, n_layers - 1)
-        counts = np.maximum(np.bincount(layer, None, n_layers), 1)
-        u = np.bincount(layer, st.velocity[fluid, 0], n_layers) / counts
+        (u,) = layer_means(st, l0, n_layers, st.velocity[:, 0])
         history["t"].append(sim.time)
         history["surface"].append(u[-1])
         if sim.time >= t_avg:
             acc["u"] += u
             acc["n"] += 1
-            acc["gdot_max"] = max(acc["gdot_max"], float(st.shear_rate[fluid].max()))
+            acc["gdot_max"] = max(acc["gdot_max"],
+                                  float(st.shear_rate[st.kind == Kind.MOVING].max()))
 
     sim = Simulation(case, out_dir / name, progress=progress, callbacks=[record],
                      output_interval=end_time / 5)
