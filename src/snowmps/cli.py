@@ -97,10 +97,11 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _scenario_case(name: str, spacing=None, end_time=None, dim=None):
-    from .scenario import load_scenario
+    from .scenario import load_scenario, scenario_path
     from .scenario.build import build_case
 
     sc = load_scenario(name)
+    base = scenario_path(name).parent
     changes = {k: v for k, v in (("spacing_m", spacing), ("end_time_s", end_time), ("dim", dim))
                if v is not None}
     if changes:
@@ -108,7 +109,7 @@ def _scenario_case(name: str, spacing=None, end_time=None, dim=None):
 
         sc = parse_scenario({**sc.model_dump(mode="json", exclude_none=True), **changes},
                             name)
-    return build_case(sc)
+    return build_case(sc, base)
 
 
 def _is_case(name: str) -> bool:

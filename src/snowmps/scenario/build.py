@@ -7,6 +7,9 @@ runout (docs/scenarios.md).
 
 from __future__ import annotations
 
+import os
+from pathlib import Path
+
 import numpy as np
 
 from ..cases.base import Case
@@ -65,7 +68,25 @@ def _release(r, t, slope_deg, width, l0, dim, lift):
     return pts
 
 
-def build_case(sc: Scenario) -> Case:
+def resolve_path(name: str, base_dir: Path | None) -> Path:
+    """A data path: absolute, or relative to the scenario's folder, or to the data folder
+    ($SNOWMPS_DATA, else ../shared/data or shared/data from the working directory)."""
+    p = Path(name)
+    if p.is_absolute():
+        return p
+    roots = [base_dir] if base_dir is not None else []
+    if os.environ.get("SNOWMPS_DATA"):
+        roots.append(Path(os.environ["SNOWMPS_DATA"]))
+    roots += [Path.cwd(), Path.cwd().parent / "shared" / "data", Path.cwd() / "shared" / "data"]
+    for root in roots:
+        if (root / p).exists():
+            return root / p
+    return (base_dir or Path.cwd()) / p
+
+
+def build_case(sc: Scenario, base_dir: Path | None = None) -> Case:
+    if sc.terrain.type == "dem":
+        return _build_dem_case(sc, base_dir)
     model = build_model(sc)
     l0, dim, t = sc.spacing_m, sc.dim, sc.terrain
     inner = inner_wall_layers_needed(model.radius_density)
@@ -125,6 +146,80 @@ def build_case(sc: Scenario) -> Case:
                 parameters=dict(scenario=sc.model_dump(mode="json"), obstacles=names,
                                 wall_layers=layers, runout_start_x_m=float(x1),
                                 chute_end_x_m=float(x_end)))
+
+
+def _build_dem_case(sc: Scenario, base_dir: Path | None) -> Case:
+    from . import terrain as tr
+
+    if sc.dim != 3:
+        raise ScenarioError("dim: DEM terrain needs dim = 3")
+    if sc.obstacles:
+        raise ScenarioError("obstacles: obstacles on DEM terrain are not supported yet")
+    model = build_model(sc)
+    l0, t = sc.spacing_m, sc.terrain
+    inner = inner_wall_layers_needed(model.radius_density)
+    layers = wall_layers_needed(model.radius_density, model.radius_laplacian, inner)
+    try:
+        dem = tr.read_dem(resolve_path(t.path, base_dir))
+        xmin, xmax, ymin, ymax = t.extent_m
+        bx0, bx1, by0, by1 = dem.bounds
+        if xmin < bx0 or xmax > bx1 or ymin < by0 or ymax > by1:
+            raise ScenarioError(f"terrain.extent_m {t.extent_m} is not inside the DEM "
+                                f"[{bx0:g}, {bx1:g}] x [{by0:g}, {by1:g}] m")
+        surface = tr.Surface(dem)
+        walls, wall_kind, wall_depth = tr.terrain_walls(surface, t.extent_m, l0, layers, inner)
+        gx, gy = tr.lattice_xy(t.extent_m, l0)
+        cover = np.zeros((0, 3))
+        cover_layers = 0
+        if sc.cover is not None:
+            c = sc.cover
+            sel = (gx >= c.from_x_m) & (gx < c.to_x_m)
+            cover = tr.layer_on_surface(surface, gx[sel], gy[sel], l0, c.thickness_m, "cover")
+            cover_layers = int(np.floor(c.thickness_m / l0 + 0.5))
+        snow = []
+        for k, r in enumerate(sc.release):
+            if r.type != "polygon":
+                raise ScenarioError(f"release.{k}: on DEM terrain a release is a polygon")
+            polys = ([(np.asarray(r.coordinates_m, float), None)] if r.coordinates_m
+                     else tr.read_polygons(resolve_path(r.path, base_dir)))
+            for poly, attr in polys:
+                thickness = r.thickness_m if r.thickness_m is not None else attr
+                if thickness is None or not thickness > 0:
+                    raise ScenarioError(f"release.{k}: no thickness_m and no positive "
+                                        "'thickness' attribute in the file")
+                sel = tr.inside(poly, gx, gy)
+                if not sel.any():
+                    raise ScenarioError(f"release.{k}: the polygon holds no lattice point of "
+                                        f"the terrain extent (is it off the terrain, or "
+                                        f"smaller than l0 = {l0} m?)")
+                total = cover_layers * l0 + thickness if cover_layers else thickness
+                block = tr.layer_on_surface(surface, gx[sel], gy[sel], l0, total, f"release.{k}")
+                # layer-major order: the first cover_layers layers are the cover's place
+                snow.append(block[cover_layers * int(sel.sum()):])
+        snow = np.vstack(snow)
+        snow = snow[thin_out(snow, 0.5 * l0)]  # layers along converging normals crowd
+        if len(cover):
+            cover = cover[thin_out(cover, 0.5 * l0)]
+    except tr.TerrainError as e:
+        raise ScenarioError(str(e)) from None
+    if len(cover) and len(snow):
+        cover = cover[_far_from(cover, snow, 0.5 * l0)]
+    pos = np.vstack([snow, cover, walls])
+    kind = np.concatenate([np.full(len(snow), Kind.MOVING, np.int8),
+                           np.full(len(cover), Kind.ERODIBLE, np.int8), wall_kind])
+    depth = np.concatenate([np.zeros(len(snow) + len(cover)), wall_depth])
+    state = ParticleState.from_positions(pos, kind, depth)
+    # flow direction: down the fall line at the release's centre
+    c = snow.mean(axis=0)
+    n = surface.normal(np.array([c[0]]), np.array([c[1]]), l0)[0]
+    down = np.array([n[0], n[1], 0.0])
+    down = down / np.linalg.norm(down) if np.linalg.norm(down) > 0 else np.array([1.0, 0, 0])
+    return Case(name=sc.name, description=sc.description or sc.name, model=model, state=state,
+                end_time=sc.end_time_s, output_interval=sc.output.interval_s,
+                flow_direction=down, front_origin=float(c @ down),
+                parameters=dict(scenario=sc.model_dump(mode="json"), obstacles=[],
+                                wall_layers=layers, dem=str(t.path),
+                                dem_cellsize_m=dem.cellsize))
 
 
 def _far_from(points, others, distance):

@@ -36,7 +36,7 @@ def scenario_path(name_or_path: str) -> Path:
 
 def _where(loc) -> str:
     return ".".join(str(x) for x in loc if not (isinstance(x, str) and x in
-                                                 ("chute", "box", "stakes", "board")))
+                                                 ("chute", "dem", "box", "polygon", "stakes", "board")))
 
 
 def format_errors(source: str, error: ValidationError) -> str:

@@ -11,7 +11,9 @@ from . import schema
 SECTIONS = [("(top level)", schema.Scenario), ("[snow]", schema.Snow),
             ("[erosion]", schema.Erosion), ("[numerics]", schema.Numerics),
             ("[terrain] type = \"chute\"", schema.Chute),
-            ("[[release]] type = \"box\"", schema.BoxRelease), ("[cover]", schema.Cover),
+            ("[terrain] type = \"dem\"", schema.DemTerrain),
+            ("[[release]] type = \"box\"", schema.BoxRelease),
+            ("[[release]] type = \"polygon\"", schema.PolygonRelease), ("[cover]", schema.Cover),
             ("[[obstacles]] type = \"stakes\"", schema.Stakes),
             ("[[obstacles]] type = \"board\"", schema.Board),
             ("[[obstacles]] type = \"box\"", schema.Box), ("[output]", schema.Output)]

@@ -78,7 +78,25 @@ class Chute(Strict):
                                       "height above the bed")
 
 
-Terrain = Annotated[Union[Chute], Field(discriminator="type")]
+class DemTerrain(Strict):
+    """Terrain from a DEM (ESRI ASCII grid or GeoTIFF, projected coordinates in metres).
+    Walls are generated only inside ``extent_m``, where the snow can reach; gravity is -z."""
+
+    type: Literal["dem"]
+    path: str = Field(min_length=1, description="DEM file, relative to the scenario file (or "
+                      "to the data folder: $SNOWMPS_DATA, ../shared/data)")
+    extent_m: list[float] = Field(min_length=4, max_length=4, description="xmin, xmax, ymin, "
+                                  "ymax of the region with walls")
+
+    @model_validator(mode="after")
+    def _ordered(self):
+        xmin, xmax, ymin, ymax = self.extent_m
+        if not (xmax > xmin and ymax > ymin):
+            raise ValueError("extent_m must be xmin < xmax, ymin < ymax")
+        return self
+
+
+Terrain = Annotated[Union[Chute, DemTerrain], Field(discriminator="type")]
 
 
 class BoxRelease(Strict):
@@ -93,13 +111,36 @@ class BoxRelease(Strict):
     thickness_m: float = Field(gt=0, le=20, description="normal to the slope")
 
 
-Release = Annotated[Union[BoxRelease], Field(discriminator="type")]
+class PolygonRelease(Strict):
+    """A release area on DEM terrain: a polygon (shapefile, GeoJSON, or coordinates) filled
+    with snow ``thickness_m`` thick normal to the slope (the AvaFrame convention)."""
+
+    type: Literal["polygon"]
+    path: str | None = Field(None, description="shapefile (.shp) or GeoJSON with polygons")
+    coordinates_m: list[list[float]] | None = Field(None, description="[[x, y], ...] instead "
+                                                    "of a file")
+    thickness_m: float | None = Field(None, gt=0, le=50, description="normal to the slope; "
+                                      "omitted: the file's 'thickness' attribute")
+
+    @model_validator(mode="after")
+    def _one_source(self):
+        if (self.path is None) == (self.coordinates_m is None):
+            raise ValueError("give exactly one of path and coordinates_m")
+        if self.coordinates_m is not None and (len(self.coordinates_m) < 3 or any(
+                len(p) != 2 for p in self.coordinates_m)):
+            raise ValueError("coordinates_m must be at least 3 [x, y] pairs")
+        return self
+
+
+Release = Annotated[Union[BoxRelease, PolygonRelease], Field(discriminator="type")]
 
 
 class Cover(Strict):
-    """An erodible snow cover on the bed between two horizontal positions x."""
+    """An erodible snow cover on the bed between two horizontal positions x (and, on a DEM,
+    inside the terrain's extent)."""
 
-    thickness_m: float = Field(gt=0, le=10, description="normal to the bed")
+    thickness_m: float = Field(gt=0, le=10, description="normal to the bed; at least half "
+                               "a particle spacing (rounded to whole layers)")
     from_x_m: float = Field(0.0, description="start (horizontal x)")
     to_x_m: float = Field(1e9, description="end (horizontal x); default: to the end")
 

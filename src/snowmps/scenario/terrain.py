@@ -1,0 +1,211 @@
+"""Terrain from a DEM: reading (ESRI ASCII grid, GeoTIFF), the surface, wall layers on it.
+
+The elevation between cell centres is bilinear (scipy's RegularGridInterpolator on the cell
+centres), so a DEM coarser than the particle spacing is interpolated, not stepped; its slopes
+are those of the bilinear surface (docs/scenarios.md). The surface normal comes from central
+differences of that surface over one particle spacing. Nodata cells inside the region where
+walls are generated are an error.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..geometry import thin_out
+from ..state import Kind
+
+
+class TerrainError(ValueError):
+    pass
+
+
+@dataclass(frozen=True)
+class Dem:
+    z: np.ndarray  # (ny, nx) elevations (m), row 0 = lowest y; NaN = nodata
+    x: np.ndarray  # (nx,) cell-centre x (m)
+    y: np.ndarray  # (ny,) cell-centre y (m), increasing
+    cellsize: float
+    crs: str | None = None
+
+    @property
+    def bounds(self):
+        h = 0.5 * self.cellsize
+        return self.x[0] - h, self.x[-1] + h, self.y[0] - h, self.y[-1] + h
+
+
+def read_dem(path: str | Path) -> Dem:
+    path = Path(path)
+    if not path.is_file():
+        raise TerrainError(f"terrain.path: DEM file {path} not found")
+    if path.suffix.lower() == ".asc":
+        return _read_asc(path)
+    if path.suffix.lower() in (".tif", ".tiff"):
+        return _read_tif(path)
+    raise TerrainError(f"terrain.path: {path.name}: expected an ESRI ASCII grid (.asc) or a "
+                       "GeoTIFF (.tif)")
+
+
+def _read_asc(path: Path) -> Dem:
+    header = {}
+    with open(path) as f:
+        for _ in range(6):
+            pos = f.tell()
+            line = f.readline().split()
+            if len(line) != 2 or line[0][0].isdigit() or line[0][0] == "-":
+                f.seek(pos)
+                break
+            header[line[0].lower()] = float(line[1])
+        try:
+            data = np.loadtxt(f, dtype=float)
+        except ValueError as e:
+            raise TerrainError(f"terrain.path: {path.name}: unreadable grid values ({e})") from None
+    for key in ("ncols", "nrows", "cellsize"):
+        if key not in header:
+            raise TerrainError(f"terrain.path: {path.name}: ESRI ASCII header lacks {key}")
+    nx, ny, cs = int(header["ncols"]), int(header["nrows"]), header["cellsize"]
+    if data.shape != (ny, nx):
+        raise TerrainError(f"terrain.path: {path.name}: {data.shape} values, header says "
+                           f"{ny} x {nx}")
+    if "xllcenter" in header:
+        x0, y0 = header["xllcenter"], header["yllcenter"]
+    else:
+        x0, y0 = header["xllcorner"] + 0.5 * cs, header["yllcorner"] + 0.5 * cs
+    nodata = header.get("nodata_value")
+    if nodata is not None:
+        data[data == nodata] = np.nan
+    return Dem(z=data[::-1].copy(), x=x0 + cs * np.arange(nx), y=y0 + cs * np.arange(ny),
+               cellsize=cs)
+
+
+def _read_tif(path: Path) -> Dem:
+    import rasterio
+
+    with rasterio.open(path) as src:
+        z = src.read(1, masked=True).filled(np.nan).astype(float)
+        t = src.transform
+        if t.b != 0 or t.d != 0 or abs(abs(t.a) - abs(t.e)) > 1e-9 * abs(t.a):
+            raise TerrainError(f"terrain.path: {path.name}: only north-up grids with square "
+                               "cells are supported")
+        cs = abs(t.a)
+        nx, ny = src.width, src.height
+        x = t.c + cs * (np.arange(nx) + 0.5)
+        y_top = t.f
+        crs = src.crs.to_string() if src.crs else None
+    y = y_top - cs * (np.arange(ny) + 0.5)  # rows run south from the top edge
+    return Dem(z=z[::-1].copy(), x=x, y=y[::-1].copy(), cellsize=cs, crs=crs)
+
+
+class Surface:
+    """Bilinear elevation and surface normal of a DEM."""
+
+    def __init__(self, dem: Dem):
+        from scipy.interpolate import RegularGridInterpolator
+
+        self.dem = dem
+        self._f = RegularGridInterpolator((dem.y, dem.x), dem.z, bounds_error=False,
+                                          fill_value=np.nan)
+
+    def elevation(self, x, y):
+        return self._f(np.column_stack([np.ravel(y), np.ravel(x)]))
+
+    def normal(self, x, y, h):
+        zx = (self.elevation(x + h, y) - self.elevation(x - h, y)) / (2 * h)
+        zy = (self.elevation(x, y + h) - self.elevation(x, y - h)) / (2 * h)
+        n = np.column_stack([-zx, -zy, np.ones_like(zx)])
+        return n / np.linalg.norm(n, axis=1)[:, None]
+
+
+def lattice_xy(extent, spacing):
+    xmin, xmax, ymin, ymax = extent
+    xs = xmin + (np.arange(int(np.floor((xmax - xmin) / spacing))) + 0.5) * spacing
+    ys = ymin + (np.arange(int(np.floor((ymax - ymin) / spacing))) + 0.5) * spacing
+    gx, gy = np.meshgrid(xs, ys, indexing="ij")
+    return gx.ravel(), gy.ravel()
+
+
+def surface_points(surface: Surface, x, y, spacing, what: str):
+    z = surface.elevation(x, y)
+    if np.isnan(z).any():
+        bad = np.flatnonzero(np.isnan(z))[0]
+        raise TerrainError(f"{what}: the DEM has no elevation at x = {x[bad]:.2f}, "
+                           f"y = {y[bad]:.2f} m (outside the grid or a nodata hole)")
+    n = surface.normal(x, y, 0.5 * spacing)
+    if np.isnan(n).any():
+        bad = np.flatnonzero(np.isnan(n).any(axis=1))[0]
+        raise TerrainError(f"{what}: the DEM has no elevation next to x = {x[bad]:.2f}, "
+                           f"y = {y[bad]:.2f} m (nodata or the grid's edge)")
+    return np.column_stack([x, y, z]), n
+
+
+def terrain_walls(surface: Surface, extent, spacing, layers, inner):
+    """Wall layers under the terrain over ``extent`` (xmin, xmax, ymin, ymax): layer k at
+    (k + 1/2) l0 below the surface along its normal; returns positions, kinds, depths."""
+    x, y = lattice_xy(extent, spacing)
+    s, n = surface_points(surface, x, y, spacing, "terrain.extent_m")
+    pts = np.vstack([s - (k + 0.5) * spacing * n for k in range(layers)])
+    depth = np.repeat((np.arange(layers) + 0.5) * spacing, len(s))
+    keep = thin_out(pts, 0.5 * spacing)
+    kind = np.where(depth < inner * spacing, Kind.INNER_WALL, Kind.DUMMY_WALL).astype(np.int8)
+    return pts[keep], kind[keep], depth[keep]
+
+
+def layer_on_surface(surface: Surface, x, y, spacing, thickness, what):
+    """Particles filling a layer ``thickness`` m thick normal to the surface over the lattice
+    points (x, y): at (k + 1/2) l0 along the normal, k < round(thickness / l0)."""
+    n_layers = int(np.floor(thickness / spacing + 0.5))  # whole layers, half rounds up
+    if n_layers < 1:
+        raise TerrainError(f"{what}: thickness {thickness} m is less than half a particle "
+                           f"spacing ({spacing} m); use a finer spacing")
+    s, n = surface_points(surface, x, y, spacing, what)
+    return np.vstack([s + (k + 0.5) * spacing * n for k in range(n_layers)])
+
+
+def read_polygons(path: str | Path):
+    """Polygons (list of (m, 2) arrays) and their ``thickness`` attribute (or None) from a
+    shapefile or a GeoJSON file."""
+    path = Path(path)
+    if not path.is_file():
+        raise TerrainError(f"release.path: {path} not found")
+    if path.suffix.lower() == ".shp":
+        import shapefile
+
+        try:
+            r = shapefile.Reader(str(path))
+        except shapefile.ShapefileException as e:
+            raise TerrainError(f"release.path: {path.name}: {e}") from None
+        names = [f[0] for f in r.fields[1:]]
+        out = []
+        for shape, rec in zip(r.shapes(), r.records()):
+            if shape.shapeType not in (5, 15, 25):
+                raise TerrainError(f"release.path: {path.name}: shapes must be polygons")
+            pts = np.asarray(shape.points, float)[:, :2]
+            parts = list(shape.parts) + [len(pts)]
+            t = rec[names.index("thickness")] if "thickness" in names else None
+            for a, b in zip(parts[:-1], parts[1:]):
+                out.append((pts[a:b], t))
+        return out
+    if path.suffix.lower() in (".geojson", ".json"):
+        import json
+
+        data = json.loads(path.read_text())
+        out = []
+        for feat in data.get("features", []):
+            g = feat.get("geometry") or {}
+            t = (feat.get("properties") or {}).get("thickness")
+            rings = ([g["coordinates"][0]] if g.get("type") == "Polygon" else
+                     [p[0] for p in g.get("coordinates", [])] if g.get("type") == "MultiPolygon"
+                     else [])
+            out += [(np.asarray(r, float)[:, :2], t) for r in rings]
+        if not out:
+            raise TerrainError(f"release.path: {path.name}: no polygons")
+        return out
+    raise TerrainError(f"release.path: {path.name}: expected a shapefile (.shp) or GeoJSON")
+
+
+def inside(polygon, x, y):
+    from matplotlib.path import Path as MplPath
+
+    return MplPath(polygon).contains_points(np.column_stack([x, y]))

@@ -1,0 +1,137 @@
+"""DEM terrain and polygon releases from ../shared/data/terrain (read-only inputs)."""
+
+import copy
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+from snowmps.cli import _scenario_case
+from snowmps.scenario import ScenarioError
+from snowmps.scenario import terrain as tr
+from snowmps.scenario.build import build_case
+from snowmps.scenario.load import parse_scenario
+from snowmps.simulation import Simulation
+from snowmps.state import Kind
+
+DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "terrain"
+needs_data = pytest.mark.skipif(not DATA.is_dir(), reason="../shared/data not beside the repo")
+
+DEMS = {"avaframe-testCom1DFA/DEM_PF_Topo.asc": (339, 119),
+        "iseesnow/CoulombOnly/DEM_CoulombOnly.asc": (1001, 301),
+        "iseesnow/IdealizedTopo/DEM_IdealizedTopo.asc": (1001, 301),
+        "iseesnow/RealTopo/DEM_RealTopo.asc": (490, 555)}
+RELEASES = {"avaframe-testCom1DFA/REL/relParabola.shp": "avaframe-testCom1DFA/DEM_PF_Topo.asc",
+            "iseesnow/CoulombOnly/release1HS.shp": "iseesnow/CoulombOnly/DEM_CoulombOnly.asc",
+            "iseesnow/IdealizedTopo/release1HS.shp":
+                "iseesnow/IdealizedTopo/DEM_IdealizedTopo.asc",
+            "iseesnow/RealTopo/relWog.shp": "iseesnow/RealTopo/DEM_RealTopo.asc"}
+
+
+@needs_data
+@pytest.mark.parametrize("name, shape", DEMS.items())
+def test_every_dem_reads(name, shape):
+    dem = tr.read_dem(DATA / name)
+    assert dem.z.shape == (shape[1], shape[0]) and dem.cellsize == 5.0
+    assert np.isfinite(dem.z).mean() > 0.5
+    # the header's lower-left corner is the grid's
+    header = dict(line.split()[:2] for line in open(DATA / name).readlines()[:6])
+    assert dem.bounds[0] == pytest.approx(float(header.get("xllcorner", header.get(
+        "xllcenter", 0))), abs=2.5)
+
+
+def _scenario(dem, release, extent, spacing, thickness=None):
+    rel = {"type": "polygon", "path": str(DATA / release)}
+    if thickness is not None:
+        rel["thickness_m"] = thickness
+    return {"name": "t", "spacing_m": spacing, "end_time_s": 0.02,
+            "terrain": {"type": "dem", "path": str(DATA / dem), "extent_m": extent},
+            "release": [rel]}
+
+
+@needs_data
+@pytest.mark.parametrize("release, dem", RELEASES.items())
+def test_release_polygons_are_placed_on_the_terrain(release, dem):
+    polys = tr.read_polygons(DATA / release)
+    poly, thickness = polys[0]
+    lo, hi = poly.min(axis=0), poly.max(axis=0)
+    extent = [lo[0] - 20, hi[0] + 20, lo[1] - 20, hi[1] + 20]
+    l0 = 1.0
+    case = build_case(parse_scenario(_scenario(dem, release, extent, l0)))
+    s = case.state
+    snow = s.position[s.kind == Kind.MOVING]
+    surface = tr.Surface(tr.read_dem(DATA / dem))
+    # every release particle above a lattice point inside the polygon ...
+    base = snow.copy()
+    for _ in range(4):  # the foot point b with snow = b + h n(b), by fixed-point iteration
+        n = surface.normal(base[:, 0], base[:, 1], 0.5 * l0)
+        b = np.column_stack([base[:, :2], surface.elevation(base[:, 0], base[:, 1])])
+        height = np.einsum("ij,ij->i", snow - b, n)
+        base = snow - height[:, None] * n
+    assert tr.inside(poly, base[:, 0], base[:, 1]).mean() > 0.97
+    # ... on the surface, with the slope-normal thickness within l0
+    assert height.min() > 0.0
+    assert abs(height.max() + 0.5 * l0 - (thickness or 1.5)) <= l0
+    # walls: 4 layers, the first at l0/2 under the surface; no overlap of kinds
+    walls = s.position[s.kind == Kind.INNER_WALL]
+    assert len(walls) > 0 and np.allclose(np.unique(s.wall_depth[s.kind != Kind.MOVING]),
+                                          (np.arange(4) + 0.5) * l0)
+    assert len(cKDTree(s.position).query_pairs(0.45 * l0)) == 0
+
+
+@needs_data
+def test_bad_terrain_inputs_name_the_problem(tmp_path):
+    dem = "avaframe-testCom1DFA/DEM_PF_Topo.asc"
+    rel = "avaframe-testCom1DFA/REL/relParabola.shp"
+    good = _scenario(dem, rel, [2880, 3000, -4060, -3940], 2.0)
+    with pytest.raises(ScenarioError, match="not inside the DEM"):
+        build_case(parse_scenario({**good, "terrain": {**good["terrain"],
+                                                       "extent_m": [0, 10, 0, 10]}}))
+    missing = copy.deepcopy(good)
+    missing["terrain"]["path"] = str(tmp_path / "none.asc")
+    with pytest.raises(ScenarioError, match="not found"):
+        build_case(parse_scenario(missing))
+    off = copy.deepcopy(good)
+    off["release"] = [{"type": "polygon", "coordinates_m": [[0, 0], [1, 0], [1, 1]],
+                       "thickness_m": 1.0}]
+    with pytest.raises(ScenarioError, match="off the terrain"):
+        build_case(parse_scenario(off))
+    # a DEM with a nodata hole inside the extent
+    lines = open(DATA / dem).read().splitlines()
+    header, rows = lines[:6], [r.split() for r in lines[6:]]
+    rows[60][30] = "-9999"
+    holed = tmp_path / "holed.asc"
+    holed.write_text("\n".join(header + [" ".join(r) for r in rows]) + "\n")
+    h = copy.deepcopy(good)
+    h["terrain"]["path"] = str(holed)
+    h["terrain"]["extent_m"] = [2900, 3000, -4040, -3950]
+    with pytest.raises(ScenarioError, match="nodata"):
+        build_case(parse_scenario(h))
+
+
+@needs_data
+def test_geotiff_reads_like_the_ascii_grid(tmp_path):
+    import rasterio
+    from rasterio.transform import from_origin
+
+    dem = tr.read_dem(DATA / "avaframe-testCom1DFA/DEM_PF_Topo.asc")
+    x0, _, _, y1 = dem.bounds
+    path = tmp_path / "dem.tif"
+    with rasterio.open(path, "w", driver="GTiff", height=dem.z.shape[0], width=dem.z.shape[1],
+                       count=1, dtype="float64",
+                       transform=from_origin(x0, y1, dem.cellsize, dem.cellsize)) as dst:
+        dst.write(dem.z[::-1], 1)
+    back = tr.read_dem(path)
+    assert np.allclose(back.x, dem.x) and np.allclose(back.y, dem.y)
+    assert np.allclose(back.z, dem.z, equal_nan=True)
+
+
+@needs_data
+def test_field_scenario_runs_a_few_steps(monkeypatch):
+    monkeypatch.chdir(Path(__file__).resolve().parents[1])
+    case = _scenario_case("field-parabola", end_time=0.05)
+    n = case.state.count(Kind.MOVING)
+    out = Simulation(case, None, progress=False).run()
+    assert out["steps"] == 5 and case.state.count(Kind.MOVING) == n
+    assert np.isfinite(case.state.position).all()
