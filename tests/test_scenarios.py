@@ -25,9 +25,14 @@ def test_builtin_scenarios_exist_and_are_valid():
             "lab-notched-board"} <= set(names)
     for name in names:
         sc = load_scenario(name)
-        assert sc.snow.density_kg_m3 == 200.0 and sc.snow.plastic_viscosity_pa_s == 0.012
-        assert sc.snow.adhesive_force_pa == 0.0 and sc.snow.friction_angle_deg == 24.0
-        assert sc.numerics.max_dt_s == 0.01 and sc.spacing_m == 0.01
+        s = sc.snow
+        if name.startswith("lab-"):  # the paper's chute experiments
+            assert (s.density_kg_m3, s.plastic_viscosity_pa_s) == (200.0, 0.012)
+            assert (s.adhesive_force_pa, s.friction_angle_deg, sc.spacing_m) == (0.0, 24.0, 0.01)
+        else:  # the paper's field parameter set
+            assert (s.density_kg_m3, s.plastic_viscosity_pa_s) == (320.0, 0.01)
+            assert (s.adhesive_force_pa, s.friction_angle_deg) == (100.0, 24.0)
+        assert sc.numerics.max_dt_s == 0.01
 
 
 @pytest.mark.parametrize("name", ["lab-slope-only", "lab-stakes-0.02", "lab-stakes-0.04",
