@@ -135,3 +135,13 @@ def test_field_scenario_runs_a_few_steps(monkeypatch):
     out = Simulation(case, None, progress=False).run()
     assert out["steps"] == 5 and case.state.count(Kind.MOVING) == n
     assert np.isfinite(case.state.position).all()
+
+
+@needs_data
+def test_paper_field_scenario_passes_check(monkeypatch, capsys):
+    from snowmps.cli import main
+
+    monkeypatch.chdir(Path(__file__).resolve().parents[1])
+    assert main(["check", "field-parabola-paper"]) == 0
+    out = capsys.readouterr().out
+    assert "1,226,832 particles" in out and "erodible 216,000" in out
