@@ -121,6 +121,12 @@ def test_cli_runs_the_snow_case_and_rejects_3d(tmp_path, capsys):
                  "--out", str(out)]) == 0
     summary = json.loads((out / "summary.json").read_text())
     assert summary["status"] == "finished"
+    for name in ("propagation.png", "snapshots.png"):  # figures written at the end
+        assert (out / "figures" / name).stat().st_size > 10_000
+    rows = (out / "figures" / "propagation.csv").read_text().splitlines()
+    assert rows[0] == "time_s,front_m,moving,erodible" and len(rows) == summary["steps"] + 1
+    assert main(["plot", str(out)]) == 0
+    assert main(["plot", str(tmp_path)]) == 2  # not a run folder
     assert summary["model"]["erosion"]["enabled"] is True
     assert summary["model"]["rheology"]["name"] == "bingham_dilatant"
     assert main(["run", "slope-runout", "--dim", "3", "--quiet", "--out", str(out)]) == 2

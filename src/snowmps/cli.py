@@ -57,6 +57,8 @@ def _parser() -> argparse.ArgumentParser:
                    help="simulated time between VTU snapshots (s)")
     r.add_argument("--out", type=Path, help="output folder (default runs/CASE-DIMd)")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
+    r.add_argument("--no-figures", action="store_true",
+                   help="do not write the figures (propagation, snapshots) at the end")
 
     v = sub.add_parser("validate", help="run a validation case, write figure and table")
     v.add_argument("name", choices=VALIDATIONS)
@@ -75,8 +77,9 @@ def _parser() -> argparse.ArgumentParser:
     sc.add_argument("--markdown", action="store_true",
                     help="the scenario reference as Markdown (docs/scenarios-reference.md)")
 
-    pl = sub.add_parser("plot", help="figures: 'rheology' draws the constitutive law (Fig. 4)")
-    pl.add_argument("what", choices=("rheology",))
+    pl = sub.add_parser("plot", help="figures: 'rheology' draws the constitutive law (Fig. 4); "
+                                     "a run folder gets its propagation and snapshot figures")
+    pl.add_argument("what", help="'rheology' or a run folder")
     pl.add_argument("--viscosity", type=_non_negative("--viscosity"), default=0.012,
                     help="plastic viscosity eta (Pa s, default 0.012)")
     pl.add_argument("--adhesive-force", type=_non_negative("--adhesive-force"), default=100.0,
@@ -139,8 +142,14 @@ def _run(args) -> int:
     sim = Simulation(case, out, output_interval=args.output_interval, progress=not args.quiet)
     print(sim, file=sys.stderr)
     summary = sim.run()
+    figures = ""
+    if not args.no_figures:
+        from .plots.run import all_figures
+
+        figures = ", figures/" if all_figures(out) else ""
     print(f"finished {summary['steps']} steps in {summary['wall_seconds']:.1f} s; "
-          f"results in {out}/ (particles.pvd, timeseries.csv, summary.json)", file=sys.stderr)
+          f"results in {out}/ (particles.pvd, timeseries.csv, summary.json{figures})",
+          file=sys.stderr)
     return 0
 
 
@@ -210,6 +219,16 @@ def _plot(args) -> int:
     from .physics.rheology import Rheology
     from .plots.rheology import plot_constitutive_law
 
+    if args.what != "rheology":
+        from .plots.run import all_figures
+
+        run = Path(args.what)
+        if not (run / "timeseries.csv").is_file():
+            raise UsageError(f"{run} is not a run folder (no timeseries.csv); "
+                             "give 'rheology' or a folder written by snowmps run")
+        for f in all_figures(run):
+            print(f"wrote {f}", file=sys.stderr)
+        return 0
     defaults = Rheology()
     _check_writable(args.out.parent if str(args.out.parent) else Path("."))
     png, csv = plot_constitutive_law(

@@ -1,0 +1,113 @@
+"""Figures of a run folder: propagation distance against time, and body snapshots.
+
+``propagation``: the front of the avalanche's snow (moving particles and deposits, spray
+excluded; :meth:`snowmps.simulation.Simulation.front`) along the case's flow direction, from
+``timeseries.csv`` (the paper's Figs. 10, 14b-17b). ``snapshots``: side (x-z) and plan (x-y)
+views of the snow at chosen times, coloured by speed, from the VTU snapshots (Figs. 14c-17c).
+Each figure is a PNG with the CSV of its data beside it, in ``RUN/figures/``.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import numpy as np
+
+from ..output.atomic import atomic_path
+from ..output.timeseries import read_timeseries
+from ..validate.common import write_table
+
+
+def _save(fig, path: Path) -> None:
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=120, bbox_inches="tight", format="png")
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def propagation(run: Path, out: Path | None = None) -> Path:
+    run = Path(run)
+    ts = read_timeseries(run / "timeseries.csv")
+    out = Path(out or run / "figures")
+    out.mkdir(parents=True, exist_ok=True)
+    write_table(out / "propagation.csv", ["time_s", "front_m", "moving", "erodible"],
+                [[f"{t:.6g}", f"{f:.6g}", int(m), int(e)] for t, f, m, e in
+                 zip(ts["time_s"], ts["front_m"], ts["moving"], ts["erodible"])])
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    ax.plot(ts["time_s"], ts["front_m"], "k-")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("propagation distance of the front (m)")
+    ax.set_title(f"{run.name}: avalanche front")
+    ax.grid(alpha=0.3)
+    _save(fig, out / "propagation.png")
+    plt.close(fig)
+    return out / "propagation.png"
+
+
+def _snapshot_index(run: Path):
+    text = (run / "particles.pvd").read_text()
+    return [(float(t), run / f) for t, f in re.findall(r'timestep="([^"]+)"[^>]*file="([^"]+)"',
+                                                      text)]
+
+
+def snapshots(run: Path, times=(1.0, 2.0, 3.0, 4.0), out: Path | None = None) -> Path | None:
+    import meshio
+
+    run = Path(run)
+    index = _snapshot_index(run)
+    if not index:
+        return None
+    t_all = np.array([t for t, _ in index])
+    chosen = []
+    for t in times:
+        if t <= t_all[-1] + 1e-9:
+            k = int(np.argmin(np.abs(t_all - t)))
+            if k not in chosen:
+                chosen.append(k)
+    if not chosen:
+        chosen = [len(index) - 1]
+    out = Path(out or run / "figures")
+    out.mkdir(parents=True, exist_ok=True)
+    plt = _plt()
+    fig, axes = plt.subplots(len(chosen), 2, figsize=(12, 2.8 * len(chosen)), squeeze=False,
+                             layout="constrained")
+    rows = []
+    vmax = 0.0
+    frames = []
+    for k in chosen:
+        m = meshio.read(index[k][1])
+        kind = m.point_data["kind"]
+        speed = m.point_data["speed"]
+        snow = (kind == 0) | (kind == 3)
+        frames.append((index[k][0], m.points, kind, speed, snow))
+        if snow.any():
+            vmax = max(vmax, float(speed[snow].max()))
+    for (t, p, kind, speed, snow), (a_side, a_plan) in zip(frames, axes):
+        walls = ~snow
+        step = max(1, int(walls.sum() // 20000))
+        for ax, (i, j) in ((a_side, (0, 2)), (a_plan, (0, 1))):
+            ax.scatter(p[walls, i][::step], p[walls, j][::step], s=0.3, c="0.75", lw=0)
+            sc = ax.scatter(p[snow, i], p[snow, j], s=1.5, c=speed[snow], cmap="viridis",
+                            vmin=0, vmax=vmax or 1.0, lw=0)
+            ax.set_aspect("equal", adjustable="datalim")
+        a_side.set_title(f"t = {t:.2f} s, side view (x-z)")
+        a_plan.set_title(f"t = {t:.2f} s, plan view (x-y)")
+        rows.append([f"{t:.6g}", int(snow.sum()), f"{p[snow, 0].max() if snow.any() else np.nan:.6g}"])
+    fig.colorbar(sc, ax=axes.ravel().tolist(), label="speed (m/s)", shrink=0.8)
+    _save(fig, out / "snapshots.png")
+    plt.close(fig)
+    write_table(out / "snapshots.csv", ["time_s", "snow_particles", "max_x_m"], rows)
+    return out / "snapshots.png"
+
+
+def all_figures(run: Path) -> list[Path]:
+    return [p for p in (propagation(run), snapshots(run)) if p is not None]
