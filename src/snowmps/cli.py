@@ -57,6 +57,8 @@ def _parser() -> argparse.ArgumentParser:
                    help="simulated time between VTU snapshots (s)")
     r.add_argument("--out", type=Path, help="output folder (default runs/CASE-DIMd)")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
+    r.add_argument("--checkpoint-interval", type=_positive("--checkpoint-interval"),
+                   help="simulated time between checkpoints (s; default 10 output intervals)")
     r.add_argument("--no-figures", action="store_true",
                    help="do not write the figures (propagation, snapshots) at the end")
 
@@ -66,6 +68,10 @@ def _parser() -> argparse.ArgumentParser:
                    help="particle spacing l0 (m); default: the standard resolution")
     v.add_argument("--out", type=Path, help="output folder (default validation/output/NAME)")
     v.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    rs = sub.add_parser("resume", help="continue a run from its last checkpoint")
+    rs.add_argument("run", type=Path, help="run folder")
+    rs.add_argument("--quiet", action="store_true", help="no progress bar")
 
     sub.add_parser("cases", help="list the built-in scenarios and cases")
 
@@ -97,6 +103,14 @@ def _parser() -> argparse.ArgumentParser:
     pl.add_argument("--out", type=Path, default=Path("rheology.png"),
                     help="PNG to write (a CSV of the curves goes beside it)")
     return p
+
+
+def _resume(args) -> int:
+    from .simulation import Simulation
+
+    sim = Simulation.resume(args.run, progress=not args.quiet)
+    print(f"resuming {sim} from step {sim.steps}", file=sys.stderr)
+    return _finish(sim, args.run, args)
 
 
 def _scenario_case(name: str, spacing=None, end_time=None, dim=None):
@@ -139,11 +153,23 @@ def _run(args) -> int:
         default_out = Path("runs") / case.name
     out = args.out or default_out
     _check_writable(out)
-    sim = Simulation(case, out, output_interval=args.output_interval, progress=not args.quiet)
+    sim = Simulation(case, out, output_interval=args.output_interval, progress=not args.quiet,
+                     checkpoint_interval=args.checkpoint_interval)
     print(sim, file=sys.stderr)
-    summary = sim.run()
+    return _finish(sim, out, args)
+
+
+def _finish(sim, out, args) -> int:
+    from .simulation import RunInterrupted
+
+    try:
+        summary = sim.run()
+    except RunInterrupted as e:
+        print(f"snowmps: {e}; checkpoint written. Resume with: snowmps resume {out}",
+              file=sys.stderr)
+        return 130
     figures = ""
-    if not args.no_figures:
+    if not getattr(args, "no_figures", False):
         from .plots.run import all_figures
 
         figures = ", figures/" if all_figures(out) else ""
@@ -254,7 +280,7 @@ def _check_writable(folder: Path) -> None:
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     handlers = {"run": _run, "validate": _validate, "cases": _cases, "plot": _plot,
-                "check": _check, "schema": _schema}
+                "check": _check, "schema": _schema, "resume": _resume}
     try:
         return handlers[args.command](args)
     except (UsageError, ValueError) as e:

@@ -31,6 +31,14 @@ class SimulationError(RuntimeError):
     """The run cannot go on (non-finite values); the message names step, time and cause."""
 
 
+class RunInterrupted(Exception):
+    """SIGINT or SIGTERM: the run stopped at the end of a step and wrote a checkpoint."""
+
+    def __init__(self, signum: int, steps: int, time_s: float):
+        super().__init__(f"interrupted by signal {signum} after step {steps}, t = {time_s:.6g} s")
+        self.signum, self.steps, self.time = signum, steps, time_s
+
+
 def _versions() -> dict:
     import meshio
     import numba
@@ -58,7 +66,8 @@ class Simulation:
     def __init__(self, case: Case, out_dir: str | Path | None = None, *,
                  end_time: float | None = None, output_interval: float | None = None,
                  progress: bool = True, write_snapshots: bool = True,
-                 callbacks: list | None = None):
+                 callbacks: list | None = None, checkpoint_interval: float | None = None,
+                 checkpoint_wall_interval: float = 600.0, keep_checkpoints: int = 3):
         self.case = case
         self.model = case.model
         self.state = case.state
@@ -78,6 +87,17 @@ class Simulation:
         self.deposited_total = 0
         self.eroded_total = 0
         self._front: tuple[int, float] | None = None
+        self.next_output = self.output_interval
+        # checkpoints (output/checkpoint.py): every checkpoint_interval of simulated time
+        # (default: 10 output intervals) and every checkpoint_wall_interval seconds of wall time
+        self.checkpoint_interval = (10 * self.output_interval if checkpoint_interval is None
+                                    else float(checkpoint_interval))
+        self.checkpoint_wall_interval = float(checkpoint_wall_interval)
+        self.keep_checkpoints = int(keep_checkpoints)
+        self.next_checkpoint = self.checkpoint_interval
+        self.snapshot_entries: list = []
+        self.resumed = False
+        self._stop_signal: int | None = None
 
     def __repr__(self) -> str:
         c = self.state.counts()
@@ -161,19 +181,53 @@ class Simulation:
             raise SimulationError(f"moving count {c['moving']} does not match the transitions "
                                   f"at step {self.steps}")
 
+    def checkpoint(self) -> Path | None:
+        """Write a checkpoint now (atomically) and keep the last few; returns its path."""
+        from .output.checkpoint import save_checkpoint
+
+        if self.out_dir is None:
+            return None
+        # a fresh preconditioner after every checkpoint, in the uninterrupted run as in a
+        # resumed one: the runs then stay bitwise identical
+        self.work.solver.invalidate()
+        self.work.viscous_solver.invalidate()
+        return save_checkpoint(self, self.out_dir / "checkpoints", self.keep_checkpoints)
+
+    @classmethod
+    def resume(cls, run_dir: str | Path, progress: bool = True) -> "Simulation":
+        """The simulation of ``run_dir`` at its latest checkpoint, ready to ``run()`` on."""
+        from .output.checkpoint import load_latest
+
+        return load_latest(Path(run_dir), progress=progress)
+
+    def _signal(self, signum, _frame) -> None:
+        self._stop_signal = signum
+
     def run(self) -> dict:
+        import signal
+
         wall0 = time.perf_counter()
+        last_checkpoint_wall = wall0
         if self.steps == 0:
             self.initial_pressure()
         series = ts = None
         if self.out_dir is not None:
             self.out_dir.mkdir(parents=True, exist_ok=True)
             self._write_summary("running", 0.0)
-            ts = TimeseriesWriter(self.out_dir / "timeseries.csv")
+            ts = TimeseriesWriter(self.out_dir / "timeseries.csv",
+                                  resume_after_step=self.steps if self.resumed else None)
             if self.write_snapshots:
                 series = SnapshotSeries(self.out_dir)
-                series.write(self.time, self.state)
-        next_output = self.output_interval
+                series.entries = list(self.snapshot_entries)
+                if not self.resumed:
+                    series.write(self.time, self.state)
+        handlers = {}
+        if self.out_dir is not None:
+            import threading
+
+            if threading.current_thread() is threading.main_thread():
+                for sig in (signal.SIGINT, signal.SIGTERM):
+                    handlers[sig] = signal.signal(sig, self._signal)
         bar = self._progress_bar()
         try:
             while self.time < self.end_time - 1e-12:
@@ -195,7 +249,7 @@ class Simulation:
                     ts.write(self._row(info, time.perf_counter() - t_step))
                 for cb in self.callbacks:
                     cb(self, info)
-                if self.time >= next_output - 1e-12:
+                if self.time >= self.next_output - 1e-12:
                     t_out = time.perf_counter()
                     if series is not None:
                         series.write(self.time, self.state)
@@ -203,19 +257,51 @@ class Simulation:
                         ts.flush()
                     self.stage_seconds.setdefault("output", 0.0)
                     self.stage_seconds["output"] += time.perf_counter() - t_out
-                    next_output += self.output_interval
+                    self.next_output += self.output_interval
+                if series is not None:
+                    self.snapshot_entries = list(series.entries)
+                now = time.perf_counter()
+                due = (self.time >= self.next_checkpoint - 1e-12
+                       or now - last_checkpoint_wall >= self.checkpoint_wall_interval
+                       or self._stop_signal is not None)
+                if due and self.out_dir is not None:
+                    if ts is not None:
+                        ts.flush()
+                    while self.next_checkpoint <= self.time + 1e-12:
+                        self.next_checkpoint += self.checkpoint_interval
+                    self.checkpoint()
+                    last_checkpoint_wall = time.perf_counter()
+                if self._stop_signal is not None:
+                    self._write_summary("interrupted", time.perf_counter() - wall0)
+                    raise RunInterrupted(self._stop_signal, self.steps, self.time)
                 if bar is not None:
                     elapsed = time.perf_counter() - wall0
                     rate = self.steps / elapsed
                     bar.set_postfix_str(f"dt={dt:.2e} s, {rate:.1f} steps/s")
                     bar.update(dt)
         finally:
+            for sig, old in handlers.items():
+                signal.signal(sig, old)
             if bar is not None:
                 bar.close()
             if ts is not None:
                 ts.close()
         wall = time.perf_counter() - wall0
+        if self.out_dir is not None:
+            self._write_final_state()
         return self._write_summary("finished", wall)
+
+    def _write_final_state(self) -> None:
+        """``final_state.npz``: the particle arrays at the end, sorted by particle id."""
+        from .output.atomic import atomic_path
+        from .state import PER_PARTICLE_SCALARS
+
+        order = np.argsort(self.state.particle_id)
+        arrays = {k: getattr(self.state, k)[order] for k in
+                  ("position", "velocity", "kind") + PER_PARTICLE_SCALARS}
+        with atomic_path(self.out_dir / "final_state.npz") as tmp:
+            with open(tmp, "wb") as f:
+                np.savez(f, **arrays)
 
     def _progress_bar(self):
         if not self.progress:

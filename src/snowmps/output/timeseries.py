@@ -15,9 +15,24 @@ COLUMNS = ("step", "time_s", "dt_s", "moving", "inner_wall", "dummy_wall", "erod
 
 
 class TimeseriesWriter:
-    def __init__(self, path: Path):
+    """Writes ``timeseries.csv``; with ``resume_after_step`` it keeps the rows of steps up to
+    that one (a resumed run's checkpoint) and appends after them, so that no row is lost or
+    written twice."""
+
+    def __init__(self, path: Path, resume_after_step: int | None = None):
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
+        if resume_after_step is not None and self.path.exists():
+            from .atomic import write_text
+
+            lines = self.path.read_text().splitlines()
+            keep = [lines[0]] + [ln for ln in lines[1:]
+                                 if ln and ln.split(",", 1)[0].isdigit()
+                                 and int(ln.split(",", 1)[0]) <= resume_after_step]
+            write_text(self.path, "\n".join(keep) + "\n")
+            self._file = open(self.path, "a", newline="")
+            self._csv = csv.writer(self._file)
+            return
         self._file = open(self.path, "w", newline="")
         self._csv = csv.writer(self._file)
         self._csv.writerow(COLUMNS)

@@ -1,0 +1,71 @@
+"""Checkpoint and restart: a run killed with SIGKILL and resumed ends bit for bit like the
+uninterrupted run, with the same timeseries rows; Ctrl-C writes a checkpoint."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+RUN = ["-m", "snowmps.cli", "run", "slope-runout", "--spacing", "0.02", "--end-time", "1.5",
+       "--checkpoint-interval", "0.1", "--quiet", "--no-figures", "--out"]
+
+
+def _env():
+    return {**os.environ, "NUMBA_NUM_THREADS": "2", "OMP_NUM_THREADS": "1"}
+
+
+def _rows(path):
+    lines = Path(path).read_text().splitlines()
+    # everything but the last column (wall seconds)
+    return [ln.rsplit(",", 1)[0] for ln in lines]
+
+
+def _kill_when_checkpointed(cmd, out, sig):
+    p = subprocess.Popen([sys.executable] + cmd, env=_env())
+    ckpt = out / "checkpoints"
+    t0 = time.time()
+    while time.time() - t0 < 120:
+        if ckpt.is_dir() and len(list(ckpt.glob("checkpoint_*.pkl"))) >= 2:
+            break
+        if p.poll() is not None:
+            break
+        time.sleep(0.05)
+    p.send_signal(sig)
+    return p.wait(timeout=120)
+
+
+def test_sigkill_and_resume_is_bitwise(tmp_path):
+    a, b = tmp_path / "a", tmp_path / "b"
+    subprocess.run([sys.executable] + RUN + [str(a)], check=True, env=_env())
+    rc = _kill_when_checkpointed(RUN + [str(b)], b, signal.SIGKILL)
+    assert rc == -signal.SIGKILL
+    assert not (b / "final_state.npz").exists()
+    subprocess.run([sys.executable, "-m", "snowmps.cli", "resume", str(b), "--quiet"],
+                   check=True, env=_env())
+    fa, fb = np.load(a / "final_state.npz"), np.load(b / "final_state.npz")
+    for k in fa.files:
+        assert np.array_equal(fa[k], fb[k]), k
+    assert _rows(a / "timeseries.csv") == _rows(b / "timeseries.csv")
+    pvd_a = (a / "particles.pvd").read_text()
+    assert pvd_a == (b / "particles.pvd").read_text()
+
+
+def test_ctrl_c_writes_a_checkpoint_and_says_how_to_resume(tmp_path):
+    out = tmp_path / "c"
+    p = subprocess.Popen([sys.executable] + RUN + [str(out)], env=_env(),
+                         stderr=subprocess.PIPE, text=True)
+    t0 = time.time()
+    while not (out / "checkpoints").is_dir() and time.time() - t0 < 120:
+        time.sleep(0.05)
+    p.send_signal(signal.SIGINT)
+    err = p.communicate(timeout=120)[1]
+    assert p.returncode == 130
+    assert "snowmps resume" in err and "Traceback" not in err
+    import json
+
+    assert json.loads((out / "summary.json").read_text())["status"] == "interrupted"
+    assert len(list((out / "checkpoints").glob("checkpoint_*.pkl"))) >= 1
