@@ -59,6 +59,9 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.add_argument("--checkpoint-interval", type=_positive("--checkpoint-interval"),
                    help="simulated time between checkpoints (s; default 10 output intervals)")
+    r.add_argument("--allow-unconverged", action="store_true",
+                   help="continue past a pressure or viscous solve that did not converge "
+                        "(counted in summary.json) instead of stopping")
     r.add_argument("--no-figures", action="store_true",
                    help="do not write the figures (propagation, snapshots) at the end")
 
@@ -154,13 +157,14 @@ def _run(args) -> int:
     out = args.out or default_out
     _check_writable(out)
     sim = Simulation(case, out, output_interval=args.output_interval, progress=not args.quiet,
-                     checkpoint_interval=args.checkpoint_interval)
+                     checkpoint_interval=args.checkpoint_interval,
+                     allow_unconverged=args.allow_unconverged)
     print(sim, file=sys.stderr)
     return _finish(sim, out, args)
 
 
 def _finish(sim, out, args) -> int:
-    from .simulation import RunInterrupted
+    from .simulation import RunInterrupted, SimulationError
 
     try:
         summary = sim.run()
@@ -168,6 +172,9 @@ def _finish(sim, out, args) -> int:
         print(f"snowmps: {e}; checkpoint written. Resume with: snowmps resume {out}",
               file=sys.stderr)
         return 130
+    except SimulationError as e:
+        print(f"snowmps: run failed: {e}", file=sys.stderr)
+        return 3
     figures = ""
     if not getattr(args, "no_figures", False):
         from .plots.run import all_figures

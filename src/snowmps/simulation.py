@@ -67,7 +67,8 @@ class Simulation:
                  end_time: float | None = None, output_interval: float | None = None,
                  progress: bool = True, write_snapshots: bool = True,
                  callbacks: list | None = None, checkpoint_interval: float | None = None,
-                 checkpoint_wall_interval: float = 600.0, keep_checkpoints: int = 3):
+                 checkpoint_wall_interval: float = 600.0, keep_checkpoints: int = 3,
+                 allow_unconverged: bool = False, max_step_fraction: float = 1.0):
         self.case = case
         self.model = case.model
         self.state = case.state
@@ -98,6 +99,24 @@ class Simulation:
         self.snapshot_entries: list = []
         self.resumed = False
         self._stop_signal: int | None = None
+        # blow-up detection: a pressure solve that does not converge stops the run unless
+        # allowed (then counted); no particle may move more than max_step_fraction l0 a step
+        self.allow_unconverged = allow_unconverged
+        self.max_step_fraction = float(max_step_fraction)
+        self.unconverged_solves = 0
+        # particles leaving the domain (beyond the walls' bounding box by r_e,lap, sideways or
+        # below; upwards they come back) are removed
+        pos = self.state.position[self.state.kind != Kind.MOVING]
+        margin = self.model.re_laplacian
+        self.domain = ((pos.min(axis=0) - margin, pos.max(axis=0) + margin) if len(pos)
+                       else None)
+        if self.domain is not None:  # periodic axes never let a particle go, nor does the sky
+            periodic = np.array(self.model.periodic_length) > 0
+            self.domain[0][periodic] = -np.inf
+            self.domain[1][periodic] = np.inf
+            self.domain[1][2] = np.inf
+        self.removed_total = {"moving": 0}
+        self.removed_step = 0
 
     def __repr__(self) -> str:
         c = self.state.counts()
@@ -133,6 +152,7 @@ class Simulation:
                     deposited=info.deposited, eroded=info.eroded,
                     deposited_total=self.deposited_total, eroded_total=self.eroded_total,
                     snow_total=snow, snow_mass_kg=snow * self.model.particle_mass,
+                    removed=self.removed_step, removed_total=self.removed_total["moving"],
                     kinetic_energy_J=kinetic_energy(self.state, self.model.particle_mass),
                     max_speed_m_s=max_speed(self.state), front_m=self.front(),
                     free_surface=info.free_surface, collisions=info.collisions,
@@ -141,6 +161,43 @@ class Simulation:
                     viscous_iterations=info.viscous.iterations if info.viscous else 0,
                     max_viscosity_Pa_s=float(self.state.viscosity.max(initial=0.0)),
                     wall_seconds=wall)
+
+    def _check_step(self, info, speed_before: float) -> None:
+        """Blow-up checks after a step (docs/robustness.md)."""
+        self._check_finite(info)
+        solves = [("pressure", info.solve)] + ([("viscous", info.viscous)] if info.viscous
+                                               else [])
+        for name, sol in solves:
+            if not sol.converged:
+                if not self.allow_unconverged:
+                    raise SimulationError(
+                        f"the {name} solve did not converge at step {self.steps}, "
+                        f"t = {self.time:.6g} s (residual {sol.residual:.2e} after "
+                        f"{sol.iterations} iterations); the last checkpoint is kept. "
+                        "Pass --allow-unconverged to continue with a warning")
+                self.unconverged_solves += 1
+        moved = max(speed_before, max_speed(self.state)) * info.dt
+        if moved > self.max_step_fraction * self.model.spacing:
+            raise SimulationError(
+                f"particles moved {moved / self.model.spacing:.2f} l0 in one step at step "
+                f"{self.steps}, t = {self.time:.6g} s (limit {self.max_step_fraction:g} l0): "
+                "the run is blowing up; the last checkpoint is kept")
+
+    def _remove_escaped(self) -> int:
+        """Remove moving particles outside the domain box; returns how many."""
+        if self.domain is None:
+            return 0
+        lo, hi = self.domain
+        p = self.state.position
+        out = (self.state.kind == Kind.MOVING) & ((p < lo) | (p > hi)).any(axis=1)
+        n = int(out.sum())
+        if n:
+            self.state.keep(~out)
+            self.work.neighbors = None
+            self.work.solver.invalidate()
+            self.work.viscous_solver.invalidate()
+            self.removed_total["moving"] += n
+        return n
 
     def _check_finite(self, info) -> None:
         bad = []
@@ -171,13 +228,14 @@ class Simulation:
 
     def _check_mass(self) -> None:
         """Moving + erodible snow stays the initial total exactly (Eq. 23 only relabels)."""
-        snow = self.state.snow
+        snow = self.state.snow + self.removed_total["moving"]
         if snow != self.initial_moving + self.initial_erodible:
             raise SimulationError(f"snow particle count {snow} != initial "
                                   f"{self.initial_moving + self.initial_erodible} at step "
                                   f"{self.steps}, t = {self.time:.6g} s")
         c = self.state.counts()
-        if c["moving"] != self.initial_moving - self.deposited_total + self.eroded_total:
+        if c["moving"] != (self.initial_moving - self.deposited_total + self.eroded_total
+                           - self.removed_total["moving"]):
             raise SimulationError(f"moving count {c['moving']} does not match the transitions "
                                   f"at step {self.steps}")
 
@@ -236,6 +294,7 @@ class Simulation:
                 dt = _step_to_end(self.model.stable_dt(max_speed(self.state), eta_max),
                                   self.end_time - self.time)
                 t_step = time.perf_counter()
+                speed_before = max_speed(self.state)
                 info = step(self.state, self.model, self.work, dt)
                 self.time += dt
                 self.steps += 1
@@ -243,7 +302,8 @@ class Simulation:
                     self.stage_seconds[k] += v
                 self.deposited_total += info.deposited
                 self.eroded_total += info.eroded
-                self._check_finite(info)
+                self._check_step(info, speed_before)
+                self.removed_step = self._remove_escaped()
                 self._check_mass()
                 if ts is not None:
                     ts.write(self._row(info, time.perf_counter() - t_step))
@@ -279,6 +339,10 @@ class Simulation:
                     rate = self.steps / elapsed
                     bar.set_postfix_str(f"dt={dt:.2e} s, {rate:.1f} steps/s")
                     bar.update(dt)
+        except SimulationError as e:
+            if self.out_dir is not None:
+                self._write_summary(f"failed: {e}", time.perf_counter() - wall0)
+            raise
         finally:
             for sig, old in handlers.items():
                 signal.signal(sig, old)
@@ -337,6 +401,8 @@ class Simulation:
                 "deposited_mass_kg": self.deposited_total * self.model.particle_mass,
                 "entrained_mass_kg": self.eroded_total * self.model.particle_mass,
                 "snow_particles_now": self.state.snow,
+                "removed_particles": dict(self.removed_total),
+                "unconverged_solves": self.unconverged_solves,
             },
             "final": {"front_m": self.front(), "max_speed_m_s": max_speed(self.state),
                       "kinetic_energy_J": kinetic_energy(self.state, self.model.particle_mass)},

@@ -112,5 +112,10 @@ class ParticleState:
         for name in ("position", "velocity", "kind") + PER_PARTICLE_SCALARS:
             setattr(self, name, np.ascontiguousarray(getattr(self, name)[order]))
 
+    def keep(self, mask: np.ndarray) -> None:
+        """Keep only the particles where ``mask`` is true (removal), in place."""
+        for name in ("position", "velocity", "kind") + PER_PARTICLE_SCALARS:
+            setattr(self, name, np.ascontiguousarray(getattr(self, name)[mask]))
+
     def copy(self) -> "ParticleState":
         return ParticleState(**{k: v.copy() for k, v in self.__dict__.items()})

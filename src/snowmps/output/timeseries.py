@@ -8,7 +8,7 @@ from pathlib import Path
 
 COLUMNS = ("step", "time_s", "dt_s", "moving", "inner_wall", "dummy_wall", "erodible",
            "erodible_initial", "deposited", "eroded", "deposited_total", "eroded_total",
-           "snow_total", "snow_mass_kg",
+           "snow_total", "snow_mass_kg", "removed", "removed_total",
            "kinetic_energy_J", "max_speed_m_s", "front_m", "free_surface", "collisions",
            "solve_iterations", "solve_residual", "viscous_iterations", "max_viscosity_Pa_s",
            "wall_seconds")
