@@ -162,6 +162,24 @@ class Simulation:
                     max_viscosity_Pa_s=float(self.state.viscosity.max(initial=0.0)),
                     wall_seconds=wall)
 
+    @property
+    def obstacles(self) -> list[str]:
+        return list(self.case.parameters.get("obstacles", []))
+
+    def _force_rows(self) -> list[dict]:
+        """One row per named obstacle: the pressure force of the snow on it and its peak
+        pressure (physics/forces.py)."""
+        from .physics.forces import obstacle_forces
+
+        st, m, nb = self.state, self.model, self.work.neighbors
+        f, peak = obstacle_forces(st.position, st.pressure, st.kind == Kind.MOVING, st.tag,
+                                  nb.indptr, nb.indices, len(self.obstacles), m.re_density,
+                                  m.lattice_density.n0, m.dim, m.particle_volume,
+                                  self.work.period)
+        return [dict(step=self.steps, time_s=self.time, obstacle=name, Fx_N=f[k, 0],
+                     Fy_N=f[k, 1], Fz_N=f[k, 2], F_N=float(np.linalg.norm(f[k])),
+                     peak_pressure_Pa=peak[k]) for k, name in enumerate(self.obstacles)]
+
     def _check_step(self, info, speed_before: float) -> None:
         """Blow-up checks after a step (docs/robustness.md)."""
         self._check_finite(info)
@@ -268,12 +286,18 @@ class Simulation:
         last_checkpoint_wall = wall0
         if self.steps == 0:
             self.initial_pressure()
-        series = ts = None
+        series = ts = forces = None
         if self.out_dir is not None:
             self.out_dir.mkdir(parents=True, exist_ok=True)
             self._write_summary("running", 0.0)
             ts = TimeseriesWriter(self.out_dir / "timeseries.csv",
                                   resume_after_step=self.steps if self.resumed else None)
+            if self.obstacles:
+                from .output.timeseries import FORCE_COLUMNS
+
+                forces = TimeseriesWriter(self.out_dir / "obstacle_forces.csv",
+                                          resume_after_step=self.steps if self.resumed else None,
+                                          columns=FORCE_COLUMNS)
             if self.write_snapshots:
                 series = SnapshotSeries(self.out_dir)
                 series.entries = list(self.snapshot_entries)
@@ -303,10 +327,13 @@ class Simulation:
                 self.deposited_total += info.deposited
                 self.eroded_total += info.eroded
                 self._check_step(info, speed_before)
+                force_rows = self._force_rows() if forces is not None else []
                 self.removed_step = self._remove_escaped()
                 self._check_mass()
                 if ts is not None:
                     ts.write(self._row(info, time.perf_counter() - t_step))
+                for row in force_rows:
+                    forces.write(row)
                 for cb in self.callbacks:
                     cb(self, info)
                 if self.time >= self.next_output - 1e-12:
@@ -315,6 +342,8 @@ class Simulation:
                         series.write(self.time, self.state)
                     if ts is not None:
                         ts.flush()
+                    if forces is not None:
+                        forces.flush()
                     self.stage_seconds.setdefault("output", 0.0)
                     self.stage_seconds["output"] += time.perf_counter() - t_out
                     self.next_output += self.output_interval
@@ -327,6 +356,8 @@ class Simulation:
                 if due and self.out_dir is not None:
                     if ts is not None:
                         ts.flush()
+                    if forces is not None:
+                        forces.flush()
                     while self.next_checkpoint <= self.time + 1e-12:
                         self.next_checkpoint += self.checkpoint_interval
                     self.checkpoint()
@@ -350,6 +381,8 @@ class Simulation:
                 bar.close()
             if ts is not None:
                 ts.close()
+            if forces is not None:
+                forces.close()
         wall = time.perf_counter() - wall0
         if self.out_dir is not None:
             self._write_final_state()

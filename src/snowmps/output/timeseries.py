@@ -19,7 +19,9 @@ class TimeseriesWriter:
     that one (a resumed run's checkpoint) and appends after them, so that no row is lost or
     written twice."""
 
-    def __init__(self, path: Path, resume_after_step: int | None = None):
+    def __init__(self, path: Path, resume_after_step: int | None = None,
+                 columns: tuple = COLUMNS):
+        self.columns = tuple(columns)
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         if resume_after_step is not None and self.path.exists():
@@ -35,11 +37,11 @@ class TimeseriesWriter:
             return
         self._file = open(self.path, "w", newline="")
         self._csv = csv.writer(self._file)
-        self._csv.writerow(COLUMNS)
+        self._csv.writerow(self.columns)
         self.flush()
 
     def write(self, row: dict) -> None:
-        self._csv.writerow([_fmt(row[c]) for c in COLUMNS])
+        self._csv.writerow([_fmt(row[c]) for c in self.columns])
 
     def flush(self) -> None:
         self._file.flush()
@@ -49,6 +51,10 @@ class TimeseriesWriter:
         if not self._file.closed:
             self.flush()
             self._file.close()
+
+
+FORCE_COLUMNS = ("step", "time_s", "obstacle", "Fx_N", "Fy_N", "Fz_N", "F_N",
+                 "peak_pressure_Pa")
 
 
 def _fmt(v):

@@ -109,5 +109,36 @@ def snapshots(run: Path, times=(1.0, 2.0, 3.0, 4.0), out: Path | None = None) ->
     return out / "snapshots.png"
 
 
+def forces(run: Path, out: Path | None = None) -> Path | None:
+    """Force components, magnitude and peak pressure on each named obstacle against time."""
+    import csv
+
+    path = Path(run) / "obstacle_forces.csv"
+    if not path.is_file():
+        return None
+    rows = list(csv.DictReader(open(path)))
+    if not rows:
+        return None
+    out = Path(out or Path(run) / "figures")
+    out.mkdir(parents=True, exist_ok=True)
+    plt = _plt()
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(12, 4.2))
+    for name in sorted({r["obstacle"] for r in rows}):
+        sel = [r for r in rows if r["obstacle"] == name]
+        t = np.array([float(r["time_s"]) for r in sel])
+        for key, ls in (("F_N", "-"), ("Fx_N", "--"), ("Fz_N", ":")):
+            a1.plot(t, [float(r[key]) for r in sel], ls, label=f"{name} {key[:-2]}")
+        a2.plot(t, [float(r["peak_pressure_Pa"]) for r in sel], label=name)
+    a1.set_xlabel("time (s)")
+    a1.set_ylabel("pressure force of the snow (N)")
+    a1.legend(fontsize=8)
+    a2.set_xlabel("time (s)")
+    a2.set_ylabel("peak pressure on the obstacle (Pa)")
+    a2.legend(fontsize=8)
+    _save(fig, out / "obstacle_forces.png")
+    plt.close(fig)
+    return out / "obstacle_forces.png"
+
+
 def all_figures(run: Path) -> list[Path]:
-    return [p for p in (propagation(run), snapshots(run)) if p is not None]
+    return [p for p in (propagation(run), snapshots(run), forces(run)) if p is not None]

@@ -1,0 +1,47 @@
+"""The force of still water on a tank wall against rho g H^2 / 2."""
+
+import numpy as np
+import pytest
+
+from snowmps.cases.tanks import hydrostatic
+from snowmps.physics.forces import obstacle_forces
+from snowmps.simulation import Simulation
+from snowmps.state import Kind
+
+
+def test_hydrostatic_force_on_a_side_wall():
+    l0, H, W = 0.02, 0.4, 0.4
+    case = hydrostatic(dim=2, spacing=l0, height=H, width=W, end_time=1.0)
+    s = case.state
+    right = (s.kind != Kind.MOVING) & (s.position[:, 0] > W) & (s.position[:, 2] > 0)
+    s.tag[right] = 0
+    samples = []
+
+    def record(sim, info):
+        if sim.time > 0.5:
+            st, m = sim.state, sim.model
+            nb = sim.work.neighbors
+            f, peak = obstacle_forces(st.position, st.pressure, st.kind == Kind.MOVING, st.tag,
+                                      nb.indptr, nb.indices, 1, m.re_density,
+                                      m.lattice_density.n0, 2, m.particle_volume, None)
+            samples.append((f[0].copy(), peak[0]))
+
+    Simulation(case, None, progress=False, callbacks=[record]).run()
+    fx = np.mean([f[0] for f, _ in samples])
+    exact = 1000 * 9.81 * H**2 / 2  # N per metre of width
+    assert fx == pytest.approx(exact, rel=0.05)
+    assert abs(np.mean([f[2] for f, _ in samples])) < 0.05 * exact
+    assert np.mean([p for _, p in samples]) == pytest.approx(1000 * 9.81 * H, rel=0.15)
+
+
+def test_runs_with_obstacles_write_forces(tmp_path):
+    import csv
+
+    from snowmps.cli import main
+
+    out = tmp_path / "run"
+    assert main(["run", "lab-stakes-0.04", "--spacing", "0.04", "--end-time", "0.02", "--quiet",
+                 "--out", str(out)]) == 0
+    rows = list(csv.DictReader(open(out / "obstacle_forces.csv")))
+    assert rows and {r["obstacle"] for r in rows} == {"stakes"}
+    assert (out / "figures" / "obstacle_forces.png").stat().st_size > 5_000
