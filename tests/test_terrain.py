@@ -145,3 +145,23 @@ def test_paper_field_scenario_passes_check(monkeypatch, capsys):
     assert main(["check", "field-parabola-paper"]) == 0
     out = capsys.readouterr().out
     assert "1,226,832 particles" in out and "erodible 216,000" in out
+
+
+@needs_data
+def test_field_run_writes_rasters_aligned_with_the_dem(tmp_path, monkeypatch):
+    from snowmps.cli import main
+
+    monkeypatch.chdir(Path(__file__).resolve().parents[1])
+    out = tmp_path / "field"
+    assert main(["run", "field-parabola", "--end-time", "0.3", "--quiet", "--no-figures",
+                 "--out", str(out)]) == 0
+    pft = tr.read_dem(out / "rasters" / "field-parabola_pft.asc")
+    dem = tr.read_dem(DATA / "avaframe-testCom1DFA/DEM_PF_Topo.asc")
+    assert pft.cellsize == dem.cellsize
+    # cell centres on the DEM's cell centres
+    assert np.allclose((pft.x - dem.x[0]) / dem.cellsize, np.round((pft.x - dem.x[0])
+                                                                   / dem.cellsize))
+    assert np.nanmax(pft.z) > 0.5  # the 1.5 m (2 m at l0 = 2 m) release
+    tif = tr.read_dem(out / "rasters" / "field-parabola_pfv.tif")
+    asc = tr.read_dem(out / "rasters" / "field-parabola_pfv.asc")
+    assert np.allclose(tif.z, asc.z, rtol=1e-5, atol=1e-6) and np.nanmax(asc.z) > 0

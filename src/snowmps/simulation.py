@@ -117,6 +117,8 @@ class Simulation:
             self.domain[1][2] = np.inf
         self.removed_total = {"moving": 0}
         self.removed_step = 0
+        self.peaks = self._peak_fields()
+        self.rasters: dict | None = None
 
     def __repr__(self) -> str:
         c = self.state.counts()
@@ -161,6 +163,26 @@ class Simulation:
                     viscous_iterations=info.viscous.iterations if info.viscous else 0,
                     max_viscosity_Pa_s=float(self.state.viscosity.max(initial=0.0)),
                     wall_seconds=wall)
+
+    def _peak_fields(self):
+        from .output.rasters import Grid, PeakFields
+
+        if self.case.raster is not None:
+            grid, cos = self.case.raster
+            return PeakFields(grid, self.model.spacing, self.model.dim, cos)
+        fixed = self.state.position[self.state.kind != Kind.MOVING]
+        if not len(fixed):
+            return None
+        cs = 2 * self.model.spacing
+        lo, hi = fixed.min(axis=0), fixed.max(axis=0)
+        nx = max(1, int(np.ceil((hi[0] - lo[0]) / cs)))
+        if self.model.dim == 2:
+            grid = Grid(float(lo[0]), -0.5 * cs, cs, nx, 1)
+        else:
+            grid = Grid(float(lo[0]), float(lo[1]), cs, nx,
+                        max(1, int(np.ceil((hi[1] - lo[1]) / cs))))
+        return PeakFields(grid, self.model.spacing, self.model.dim,
+                          np.ones(grid.nx * grid.ny))
 
     @property
     def obstacles(self) -> list[str]:
@@ -328,6 +350,8 @@ class Simulation:
                 self.eroded_total += info.eroded
                 self._check_step(info, speed_before)
                 force_rows = self._force_rows() if forces is not None else []
+                if self.peaks is not None:
+                    self.peaks.update(self.state)
                 self.removed_step = self._remove_escaped()
                 self._check_mass()
                 if ts is not None:
@@ -386,6 +410,9 @@ class Simulation:
         wall = time.perf_counter() - wall0
         if self.out_dir is not None:
             self._write_final_state()
+            if self.peaks is not None:
+                self.rasters = self.peaks.write(self.out_dir / "rasters", self.case.name,
+                                                self.state)
         return self._write_summary("finished", wall)
 
     def _write_final_state(self) -> None:
@@ -439,6 +466,7 @@ class Simulation:
             },
             "final": {"front_m": self.front(), "max_speed_m_s": max_speed(self.state),
                       "kinetic_energy_J": kinetic_energy(self.state, self.model.particle_mass)},
+            "rasters": self.rasters,
             "neighbor_builds": self.work.builds,
             "preconditioner_setups": self.work.solver.setups,
         }

@@ -21,3 +21,6 @@ class Case:
     flow_direction: np.ndarray = field(default_factory=lambda: np.array([1.0, 0.0, 0.0]))
     front_origin: float = 0.0  # m, along flow_direction
     parameters: dict = field(default_factory=dict)  # case geometry, for validation and records
+    # the grid of the peak-value rasters and the cosine of the terrain slope per cell
+    # (output/rasters.py); None: 2 l0 cells over the walls' extent, flat
+    raster: tuple | None = None

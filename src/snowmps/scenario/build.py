@@ -140,9 +140,18 @@ def build_case(sc: Scenario, base_dir: Path | None = None) -> Case:
     state = ParticleState.from_positions(np.vstack(pos), np.concatenate(kind),
                                          np.concatenate(depth))
     state.tag = np.concatenate(tag)
+    from ..output.rasters import Grid
+
+    cs = 2 * l0
+    nx = int(np.ceil(x_end / cs))
+    grid = Grid(0.0, 0.0 if dim == 3 else -0.5 * cs, cs, nx,
+                int(np.ceil(width / cs)) if dim == 3 else 1)
+    xc = (np.arange(grid.nx) + 0.5) * cs
+    cos = np.tile(np.where(xc < x1, np.cos(np.radians(t.slope_deg)), 1.0), grid.ny)
     return Case(name=sc.name, description=sc.description or sc.name, model=model, state=state,
                 end_time=sc.end_time_s, output_interval=sc.output.interval_s,
                 flow_direction=np.array([1.0, 0.0, 0.0]), front_origin=0.0,
+                raster=(grid, cos),
                 parameters=dict(scenario=sc.model_dump(mode="json"), obstacles=names,
                                 wall_layers=layers, runout_start_x_m=float(x1),
                                 chute_end_x_m=float(x_end)))
@@ -214,9 +223,20 @@ def _build_dem_case(sc: Scenario, base_dir: Path | None) -> Case:
     n = surface.normal(np.array([c[0]]), np.array([c[1]]), l0)[0]
     down = np.array([n[0], n[1], 0.0])
     down = down / np.linalg.norm(down) if np.linalg.norm(down) > 0 else np.array([1.0, 0, 0])
+    from ..output.rasters import Grid
+
+    bx0, _, by0, _ = dem.bounds
+    cs = dem.cellsize
+    xmin, xmax, ymin, ymax = t.extent_m
+    i0, i1 = int(np.floor((xmin - bx0) / cs)), int(np.ceil((xmax - bx0) / cs))
+    j0, j1 = int(np.floor((ymin - by0) / cs)), int(np.ceil((ymax - by0) / cs))
+    grid = Grid(bx0 + i0 * cs, by0 + j0 * cs, cs, i1 - i0, j1 - j0, dem.crs)
+    gxc, gyc = grid.centres()
+    cos = surface.normal(gxc.ravel(), gyc.ravel(), l0)[:, 2]
+    cos = np.where(np.isfinite(cos), cos, 1.0)
     return Case(name=sc.name, description=sc.description or sc.name, model=model, state=state,
                 end_time=sc.end_time_s, output_interval=sc.output.interval_s,
-                flow_direction=down, front_origin=float(c @ down),
+                flow_direction=down, front_origin=float(c @ down), raster=(grid, cos),
                 parameters=dict(scenario=sc.model_dump(mode="json"), obstacles=[],
                                 wall_layers=layers, dem=str(t.path),
                                 dem_cellsize_m=dem.cellsize))
