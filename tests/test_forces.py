@@ -45,3 +45,6 @@ def test_runs_with_obstacles_write_forces(tmp_path):
     rows = list(csv.DictReader(open(out / "obstacle_forces.csv")))
     assert rows and {r["obstacle"] for r in rows} == {"stakes"}
     assert (out / "figures" / "obstacle_forces.png").stat().st_size > 5_000
+    assert (out / "figures" / "deposit.png").stat().st_size > 5_000
+    for suffix in ("pft", "pfv", "ppr", "deposit"):
+        assert (out / "rasters" / f"lab-stakes-0.04_{suffix}.asc").is_file()

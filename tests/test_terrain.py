@@ -113,14 +113,14 @@ def test_bad_terrain_inputs_name_the_problem(tmp_path):
 @needs_data
 def test_geotiff_reads_like_the_ascii_grid(tmp_path):
     import rasterio
-    from rasterio.transform import from_origin
+    from rasterio.transform import Affine
 
     dem = tr.read_dem(DATA / "avaframe-testCom1DFA/DEM_PF_Topo.asc")
     x0, _, _, y1 = dem.bounds
     path = tmp_path / "dem.tif"
     with rasterio.open(path, "w", driver="GTiff", height=dem.z.shape[0], width=dem.z.shape[1],
                        count=1, dtype="float64",
-                       transform=from_origin(x0, y1, dem.cellsize, dem.cellsize)) as dst:
+                       transform=Affine(dem.cellsize, 0, x0, 0, -dem.cellsize, y1)) as dst:
         dst.write(dem.z[::-1], 1)
     back = tr.read_dem(path)
     assert np.allclose(back.x, dem.x) and np.allclose(back.y, dem.y)

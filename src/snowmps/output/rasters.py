@@ -113,10 +113,10 @@ def write_asc(path: Path, grid: Grid, values: np.ndarray) -> Path:
 
 def write_tif(path: Path, grid: Grid, values: np.ndarray) -> Path:
     import rasterio
-    from rasterio.transform import from_origin
+    from rasterio.transform import Affine
 
-    transform = from_origin(grid.x0, grid.y0 + grid.ny * grid.cellsize, grid.cellsize,
-                            grid.cellsize)
+    transform = Affine(grid.cellsize, 0.0, grid.x0, 0.0, -grid.cellsize,
+                       grid.y0 + grid.ny * grid.cellsize)
     with atomic_path(path) as tmp:
         with rasterio.open(tmp, "w", driver="GTiff", height=grid.ny, width=grid.nx, count=1,
                            dtype="float64", crs=grid.crs, transform=transform,
