@@ -59,7 +59,7 @@ def _read_asc(path: Path) -> Dem:
                 break
             header[line[0].lower()] = float(line[1])
         try:
-            data = np.loadtxt(f, dtype=float)
+            data = np.loadtxt(f, dtype=float, ndmin=2)
         except ValueError as e:
             raise TerrainError(f"terrain.path: {path.name}: unreadable grid values ({e})") from None
     for key in ("ncols", "nrows", "cellsize"):
