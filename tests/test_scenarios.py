@@ -45,6 +45,8 @@ def test_builtin_scenarios_run_a_few_steps_at_coarse_spacing(name):
         assert list(s["obstacles"].values())[0] > 0
     out = Simulation(case, None, progress=False).run()
     assert out["steps"] >= 2
+    # released from rest: faster than nothing, not faster than free fall (g t = 0.098 m/s)
+    assert 0.2 * 9.81 * 0.01 < out["final"]["max_speed_m_s"] <= 1.05 * 9.81 * 0.01
     assert np.isfinite(case.state.position).all()
     assert case.state.count(Kind.MOVING) + case.state.count(Kind.ERODIBLE) == s["counts"][
         "moving"] + s["counts"]["erodible"]

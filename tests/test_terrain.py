@@ -134,6 +134,8 @@ def test_field_scenario_runs_a_few_steps(monkeypatch):
     n = case.state.count(Kind.MOVING)
     out = Simulation(case, None, progress=False).run()
     assert out["steps"] == 5 and case.state.count(Kind.MOVING) == n
+    # accelerating down the track from rest: measured 0.21 m/s, free fall would give 0.49
+    assert 0.1 * 9.81 * 0.05 < out["final"]["max_speed_m_s"] <= 1.05 * 9.81 * 0.05
     assert np.isfinite(case.state.position).all()
 
 

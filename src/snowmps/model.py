@@ -14,7 +14,7 @@ from .operators import LatticeConstants, lattice_constants
 from .physics.pressure import GRADIENTS, SOURCE_TERMS
 from .physics.erosion import ErosionDeposition
 from .physics.rheology import Rheology
-from .physics.viscosity import PAIR_MEANS, VISCOUS_SCHEMES
+from .physics.viscosity import PAIR_MEANS, VISCOUS_SCHEMES, explicit_limit
 from .solvers.linear import SOLVERS
 
 
@@ -206,8 +206,7 @@ class MPSModel:
             dt = min(dt, self.gravity_courant * np.sqrt(self.spacing / g))
         if self.viscous_scheme == "explicit":
             eta = self.dynamic_viscosity if max_viscosity is None else max_viscosity
-            if eta > 0:
-                dt = min(dt, self.diffusion_number * self.spacing**2 * self.density / eta)
+            dt = min(dt, explicit_limit(eta, self.density, self.spacing, self.diffusion_number))
         return float(dt)
 
     def as_dict(self) -> dict:

@@ -66,6 +66,24 @@ def as_period(period) -> np.ndarray | None:
     return out if (out > 0.0).any() else None
 
 
+@nb.njit(inline="always")
+def close_pair(position, velocity, i, j, distance2, period):
+    """For a pair closer than sqrt(distance2): (r, unit vector from i to j, separating speed
+    (u_j - u_i).e, negative when approaching); r = 0 when the pair is not that close (or
+    coincident). Shared by the collision and the dynamic-stabilisation kernels."""
+    dx, dy, dz = displacement(position, i, j, period)
+    r2 = dx * dx + dy * dy + dz * dz
+    if r2 >= distance2 or r2 == 0.0:
+        return 0.0, 0.0, 0.0, 0.0, 0.0
+    r = np.sqrt(r2)
+    ex = dx / r
+    ey = dy / r
+    ez = dz / r
+    vsep = ((velocity[j, 0] - velocity[i, 0]) * ex + (velocity[j, 1] - velocity[i, 1]) * ey
+            + (velocity[j, 2] - velocity[i, 2]) * ez)
+    return r, ex, ey, ez, vsep
+
+
 @nb.njit(parallel=True, cache=True)
 def wrap_positions(position, lo, length, rows=None):
     """In place: on every axis with length[k] > 0, move the coordinate of each particle into

@@ -232,7 +232,7 @@ class Simulation:
         out = (self.state.kind == Kind.MOVING) & ((p < lo) | (p > hi)).any(axis=1)
         n = int(out.sum())
         if n:
-            self.state.keep(~out)
+            self.state.permute(~out)
             self.work.neighbors = None
             self.work.solver.invalidate()
             self.work.viscous_solver.invalidate()

@@ -108,14 +108,10 @@ class ParticleState:
         return {KIND_NAMES[k]: self.count(k) for k in Kind}
 
     def permute(self, order: np.ndarray) -> None:
-        """Reorder every array by ``order`` (new row i = old row order[i])."""
+        """Reorder every array by ``order`` (new row i = old row order[i]); a boolean mask
+        keeps only the particles where it is true (removal)."""
         for name in ("position", "velocity", "kind") + PER_PARTICLE_SCALARS:
             setattr(self, name, np.ascontiguousarray(getattr(self, name)[order]))
-
-    def keep(self, mask: np.ndarray) -> None:
-        """Keep only the particles where ``mask`` is true (removal), in place."""
-        for name in ("position", "velocity", "kind") + PER_PARTICLE_SCALARS:
-            setattr(self, name, np.ascontiguousarray(getattr(self, name)[mask]))
 
     def copy(self) -> "ParticleState":
         return ParticleState(**{k: v.copy() for k, v in self.__dict__.items()})

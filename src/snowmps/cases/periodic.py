@@ -39,7 +39,7 @@ def _state(fluid, walls):
     return ParticleState.from_positions(pos, kind, depth)
 
 
-def _periodic_box(model_kw, spacing, dim, length):
+def _periodic_box(model_kw, dim, length):
     y_len = length if dim == 3 else 0.0
     model_kw.setdefault("periodic_lo", (0.0, 0.0, 0.0))
     model_kw.setdefault("periodic_length", (length, y_len, 0.0))
@@ -57,7 +57,7 @@ def bingham_poiseuille(dim: int = 2, spacing: float = 0.005, half_width: float =
     force = yield_stress / (plug_fraction * h)  # f = rho g_x, N/m^3
     length = PERIOD_CELLS * spacing
     kw = dict(model_options)
-    y_len = _periodic_box(kw, spacing, dim, length)
+    y_len = _periodic_box(kw, dim, length)
     kw.setdefault("rheology", Rheology(rheology, adhesive_force=yield_stress))
     model = MPSModel(dim=dim, spacing=spacing, density=density,
                      kinematic_viscosity=viscosity / density,
@@ -88,7 +88,7 @@ def slope_layer(dim: int = 2, spacing: float = 0.005, depth: float = 0.05,
     h = snap(depth, spacing, "depth")
     length = PERIOD_CELLS * spacing
     kw = dict(model_options)
-    y_len = _periodic_box(kw, spacing, dim, length)
+    y_len = _periodic_box(kw, dim, length)
     kw.setdefault("rheology", Rheology(rheology, adhesive_force=adhesive_force,
                                        friction_angle_deg=friction_angle_deg))
     theta = np.radians(slope_deg)

@@ -86,5 +86,3 @@ def dam_break(dim: int = 2, spacing: float = 0.01, a: float = DAM_BREAK_A,
                         wall_layers=layers),
     )
 
-
-CASES = {"hydrostatic": hydrostatic, "dam-break": dam_break}

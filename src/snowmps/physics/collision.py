@@ -13,7 +13,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from ..operators import displacement
+from ..operators import close_pair
 
 
 @nb.njit(parallel=True, cache=True)
@@ -35,18 +35,9 @@ def collide(position, velocity, indptr, indices, moving, distance, restitution, 
         uz = 0.0
         for k in range(indptr[i], indptr[i + 1]):
             j = indices[k]
-            dx, dy, dz = displacement(position, i, j, period)
-            r2 = dx * dx + dy * dy + dz * dz
-            if r2 >= d2 or r2 == 0.0:
-                continue
-            r = np.sqrt(r2)
-            ex = dx / r
-            ey = dy / r
-            ez = dz / r
-            # closing speed along the line of centres (positive when approaching)
-            vn = ((velocity[i, 0] - velocity[j, 0]) * ex + (velocity[i, 1] - velocity[j, 1]) * ey
-                  + (velocity[i, 2] - velocity[j, 2]) * ez)
-            if vn <= 0.0:
+            r, ex, ey, ez, vsep = close_pair(position, velocity, i, j, d2, period)
+            vn = -vsep  # closing speed along the line of centres (positive when approaching)
+            if r == 0.0 or vn <= 0.0:
                 continue
             share = 0.5 if moving[j] else 1.0
             f = (1.0 + restitution) * share * vn

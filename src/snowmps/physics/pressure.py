@@ -33,7 +33,8 @@ import numba as nb
 import numpy as np
 import scipy.sparse as sp
 
-from ..operators import as_period, displacement, divergence, gradient_from, weight
+from ..operators import (as_period, close_pair, displacement, divergence, gradient_from,
+                         weight)
 
 SOURCE_TERMS = ("koshizuka-oka", "tanaka-masunaga")
 
@@ -297,17 +298,9 @@ def dynamic_stabilisation(position, velocity, indptr, indices, moving, distance,
         uz = 0.0
         for k in range(indptr[i], indptr[i + 1]):
             j = indices[k]
-            dx, dy, dz = displacement(position, i, j, period)
-            r2 = dx * dx + dy * dy + dz * dz
-            if r2 >= d2 or r2 == 0.0:
+            r, ex, ey, ez, vsep = close_pair(position, velocity, i, j, d2, period)
+            if r == 0.0:
                 continue
-            r = np.sqrt(r2)
-            ex = dx / r
-            ey = dy / r
-            ez = dz / r
-            # separating speed along the line of centres (negative when approaching)
-            vsep = ((velocity[j, 0] - velocity[i, 0]) * ex + (velocity[j, 1] - velocity[i, 1]) * ey
-                    + (velocity[j, 2] - velocity[i, 2]) * ez)
             need = relaxation * (distance - r) / dt - vsep
             if need <= 0.0:
                 continue

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from pydantic import ValidationError
 
-from .schema import Scenario
+from .schema import Scenario, type_tags
 
 
 class ScenarioError(ValueError):
@@ -35,8 +35,8 @@ def scenario_path(name_or_path: str) -> Path:
 
 
 def _where(loc) -> str:
-    return ".".join(str(x) for x in loc if not (isinstance(x, str) and x in
-                                                 ("chute", "dem", "box", "polygon", "stakes", "board")))
+    tags = type_tags()
+    return ".".join(str(x) for x in loc if not (isinstance(x, str) and x in tags))
 
 
 def format_errors(source: str, error: ValidationError) -> str:

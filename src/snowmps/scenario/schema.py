@@ -229,3 +229,15 @@ class Scenario(Strict):
         if dup:
             raise ValueError(f"obstacle names must be unique, repeated: {sorted(dup)}")
         return self
+
+
+def type_tags() -> set[str]:
+    """The values of every ``type`` discriminator (chute, dem, box, ...): pydantic puts them in
+    an error's location, where they say nothing about the field."""
+    import typing
+
+    tags = set()
+    for union in (Terrain, Release, Obstacle):
+        for model in typing.get_args(typing.get_args(union)[0]):
+            tags.update(typing.get_args(model.model_fields["type"].annotation))
+    return tags
