@@ -12,7 +12,8 @@ from snowmps.state import Kind
 
 
 def _tank(**kw):
-    return hydrostatic(dim=2, spacing=0.05, height=0.5, width=0.5, end_time=0.05, **kw)
+    return hydrostatic(**{"dim": 2, "spacing": 0.05, "height": 0.5, "width": 0.5,
+                          "end_time": 0.05, **kw})
 
 
 def test_particle_leaving_the_domain_is_removed_and_counted(tmp_path):
@@ -59,3 +60,118 @@ def test_cli_reports_a_failed_run_in_one_line(tmp_path, capsys, monkeypatch):
     err = capsys.readouterr().err
     assert rc == 3 and "run failed: non-finite velocity at step 1" in err
     assert "Traceback" not in err
+
+
+def test_energy_growth_without_a_source_stops_the_run(tmp_path):
+    from snowmps.cases import build
+
+    case = build("dam-break", dim=2, spacing=0.02, end_time=0.3)
+
+    def kick(sim, info):  # an energy source the physics does not have
+        if sim.steps == 30:
+            sim.state.velocity[sim.state.kind == Kind.MOVING] *= 1.5
+
+    sim = Simulation(case, tmp_path, progress=False, callbacks=[kick])
+    with pytest.raises(SimulationError, match="energy grew without a source at step 31"):
+        sim.run()
+    # the same run without the kick: E_k - W_g only falls (the check's premise)
+    case = build("dam-break", dim=2, spacing=0.02, end_time=0.3)
+    sim = Simulation(case, tmp_path / "ok", progress=False, write_snapshots=False)
+    sim.run()
+    ts = read_timeseries(tmp_path / "ok" / "timeseries.csv")
+    assert ts["energy_growth_J"].max() < 0.01 * sim.energy_scale()
+    assert ts["gravity_work_J"][-1] > 0.5 * ts["kinetic_energy_J"].max()
+
+
+def test_memory_estimate_matches_built_cases_and_rejects_too_fine_spacing(monkeypatch, capsys):
+    from snowmps.cli import main
+    from snowmps.scenario import load_scenario, scenario_path
+    from snowmps.scenario.build import build_case
+    from snowmps.scenario.load import parse_scenario
+    from snowmps.scenario.resources import estimate_particles
+
+    for name, change in (("lab-slope-only", {"spacing_m": 0.03}),
+                         ("lab-slope-only", {"spacing_m": 0.03, "dim": 2}),
+                         ("field-parabola", {"spacing_m": 3.0})):
+        sc = parse_scenario({**load_scenario(name).model_dump(mode="json", exclude_none=True),
+                             **change}, name)
+        est = estimate_particles(sc, scenario_path(name).parent)
+        built = build_case(sc, scenario_path(name).parent).state.size
+        assert abs(est["total"] - built) < 0.2 * built, (name, change, est, built)
+    monkeypatch.setenv("SNOWMPS_MEMORY_LIMIT_MIB", "100")
+    rc = main(["check", "lab-slope-only"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "spacing_m = 0.01 m needs about" in err and "GiB is available" in err
+    suggested = float(err.split("use spacing_m >= ")[1].split(" m")[0])
+    capsys.readouterr()
+    assert main(["check", "lab-slope-only", "--spacing", f"{suggested * 1.05:.4f}"]) == 0
+
+
+def test_full_disk_is_an_error_before_the_run(tmp_path, monkeypatch, capsys):
+    import shutil
+
+    from snowmps.cli import main
+    from snowmps.output import disk
+
+    monkeypatch.setattr(disk.shutil, "disk_usage",
+                        lambda p: shutil._ntuple_diskusage(10**9, 10**9 - 10**5, 10**5))
+    rc = main(["run", "dam-break", "--spacing", "0.05", "--end-time", "0.05", "--quiet",
+               "--out", str(tmp_path)])
+    err = capsys.readouterr().err
+    assert rc == 2 and "MiB is free" in err and "Traceback" not in err
+    assert not (tmp_path / "timeseries.csv").exists()
+
+
+def test_disk_full_during_the_run_keeps_the_checkpoint_and_resumes_bitwise(tmp_path,
+                                                                           monkeypatch):
+    import errno
+
+    from snowmps.output import vtu
+
+    def run(out):
+        case = _tank(end_time=0.3)
+        sim = Simulation(case, out, progress=False, output_interval=0.02,
+                         checkpoint_interval=0.1)
+        return sim.run()
+
+    run(tmp_path / "a")
+    write = vtu.SnapshotSeries.write
+    calls = {"n": 0}
+
+    def full(self, t, state):
+        calls["n"] += 1
+        if calls["n"] == 9:  # t = 0.16 s, after the checkpoint at 0.1 s
+            raise OSError(errno.ENOSPC, "No space left on device", "particles_00008.vtu")
+        return write(self, t, state)
+
+    monkeypatch.setattr(vtu.SnapshotSeries, "write", full)
+    with pytest.raises(SimulationError, match="writing the output failed .*No space left"):
+        run(tmp_path / "b")
+    monkeypatch.setattr(vtu.SnapshotSeries, "write", write)
+    assert json.loads((tmp_path / "b" / "summary.json").read_text())["status"].startswith(
+        "failed")
+    sim = Simulation.resume(tmp_path / "b", progress=False)
+    assert sim.steps > 0
+    sim.run()
+    fa, fb = np.load(tmp_path / "a" / "final_state.npz"), np.load(tmp_path / "b" /
+                                                                 "final_state.npz")
+    for k in fa.files:
+        assert np.array_equal(fa[k], fb[k]), k
+    rows = [(tmp_path / d / "timeseries.csv").read_text().splitlines() for d in "ab"]
+    assert [r.rsplit(",", 1)[0] for r in rows[0]] == [r.rsplit(",", 1)[0] for r in rows[1]]
+
+
+def test_a_row_cut_short_is_dropped_on_resume(tmp_path):
+    from snowmps.output.timeseries import TimeseriesWriter
+
+    w = TimeseriesWriter(tmp_path / "t.csv", columns=("step", "a", "b"))
+    for k in range(1, 4):
+        w.write(dict(step=k, a=1.0, b=2.0))
+    w.close()
+    with open(tmp_path / "t.csv", "a") as f:
+        f.write("1")  # step 12.. cut short by a full disk: reads as step 1
+    w = TimeseriesWriter(tmp_path / "t.csv", resume_after_step=3, columns=("step", "a", "b"))
+    w.write(dict(step=4, a=1.0, b=2.0))
+    w.close()
+    lines = (tmp_path / "t.csv").read_text().splitlines()
+    assert [ln.split(",")[0] for ln in lines] == ["step", "1", "2", "3", "4"]

@@ -158,7 +158,7 @@ def _run(args) -> int:
     _check_writable(out)
     sim = Simulation(case, out, output_interval=args.output_interval, progress=not args.quiet,
                      checkpoint_interval=args.checkpoint_interval,
-                     allow_unconverged=args.allow_unconverged)
+                     allow_unconverged=args.allow_unconverged, command=args.command_line)
     print(sim, file=sys.stderr)
     return _finish(sim, out, args)
 
@@ -229,7 +229,8 @@ def _check(args) -> int:
     print(f"{args.scenario}: valid. {s['particles']:,} particles "
           f"({', '.join(f'{k} {v:,}' for k, v in s['counts'].items())}), "
           f"domain {s['domain_m']['lo']} .. {s['domain_m']['hi']} m, "
-          f"estimated memory {s['estimated_memory_MiB']:,} MiB")
+          f"estimated memory {s['estimated_memory_MiB']:,} MiB of "
+          f"{s['available_memory_MiB']:,} MiB available")
     print(json.dumps(s))
     return 0
 
@@ -285,7 +286,9 @@ def _check_writable(folder: Path) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
     args = _parser().parse_args(argv)
+    args.command_line = ["snowmps", *argv]
     handlers = {"run": _run, "validate": _validate, "cases": _cases, "plot": _plot,
                 "check": _check, "schema": _schema, "resume": _resume}
     try:

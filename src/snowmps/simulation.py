@@ -9,17 +9,16 @@ written, with ``"status": "running"``, at the start). A NaN or infinite value st
 from __future__ import annotations
 
 import json
-import platform
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-from . import __version__
 from .cases.base import Case
 from .diagnostics import avalanche_snow, front_position, kinetic_energy, max_speed
 from .output.atomic import write_text
+from .output.record import versions
 from .output.timeseries import TimeseriesWriter
 from .operators import number_density
 from .output.vtu import SnapshotSeries
@@ -37,17 +36,6 @@ class RunInterrupted(Exception):
     def __init__(self, signum: int, steps: int, time_s: float):
         super().__init__(f"interrupted by signal {signum} after step {steps}, t = {time_s:.6g} s")
         self.signum, self.steps, self.time = signum, steps, time_s
-
-
-def _versions() -> dict:
-    import meshio
-    import numba
-    import pyamg
-    import scipy
-
-    return {"snowmps": __version__, "python": platform.python_version(),
-            "numpy": np.__version__, "scipy": scipy.__version__, "numba": numba.__version__,
-            "pyamg": pyamg.__version__, "meshio": meshio.__version__}
 
 
 def _step_to_end(dt: float, remaining: float) -> float:
@@ -68,8 +56,10 @@ class Simulation:
                  progress: bool = True, write_snapshots: bool = True,
                  callbacks: list | None = None, checkpoint_interval: float | None = None,
                  checkpoint_wall_interval: float = 600.0, keep_checkpoints: int = 3,
-                 allow_unconverged: bool = False, max_step_fraction: float = 1.0):
+                 allow_unconverged: bool = False, max_step_fraction: float = 1.0,
+                 energy_growth_fraction: float = 0.25, command: list[str] | None = None):
         self.case = case
+        self.command = list(sys.argv if command is None else command)  # for the record
         self.model = case.model
         self.state = case.state
         self.end_time = case.end_time if end_time is None else float(end_time)
@@ -104,6 +94,15 @@ class Simulation:
         self.allow_unconverged = allow_unconverged
         self.max_step_fraction = float(max_step_fraction)
         self.unconverged_solves = 0
+        # energy growing without a source (docs/robustness.md): kinetic energy minus the work
+        # gravity did on the moving snow can only fall (viscosity, collisions, deposition and
+        # removal take energy out, nothing else puts it in); growth above
+        # energy_growth_fraction of the energy scale stops the run
+        self.energy_growth_fraction = float(energy_growth_fraction)
+        self.gravity_work = 0.0
+        self.peak_kinetic = kinetic_energy(self.state, self.model.particle_mass)
+        self.excess_min = self.peak_kinetic
+        self.excess = self.peak_kinetic
         # particles leaving the domain (beyond the walls' bounding box by r_e,lap, sideways or
         # below; upwards they come back) are removed
         pos = self.state.position[self.state.kind != Kind.MOVING]
@@ -156,6 +155,8 @@ class Simulation:
                     snow_total=snow, snow_mass_kg=snow * self.model.particle_mass,
                     removed=self.removed_step, removed_total=self.removed_total["moving"],
                     kinetic_energy_J=kinetic_energy(self.state, self.model.particle_mass),
+                    gravity_work_J=self.gravity_work,
+                    energy_growth_J=self.excess - self.excess_min,
                     max_speed_m_s=max_speed(self.state), front_m=self.front(),
                     free_surface=info.free_surface, collisions=info.collisions,
                     solve_iterations=info.solve.iterations,
@@ -222,6 +223,35 @@ class Simulation:
                 f"particles moved {moved / self.model.spacing:.2f} l0 in one step at step "
                 f"{self.steps}, t = {self.time:.6g} s (limit {self.max_step_fraction:g} l0): "
                 "the run is blowing up; the last checkpoint is kept")
+        self._check_energy(info.dt)
+
+    def energy_scale(self) -> float:
+        """J: the larger of the peak kinetic energy so far and the energy of lifting the
+        snow by one particle spacing (so that a fluid at rest has a scale too)."""
+        snow = (self.initial_moving + self.initial_erodible) * self.model.particle_mass
+        g = float(np.linalg.norm(self.model.gravity_vector))
+        return max(self.peak_kinetic, snow * g * self.model.spacing)
+
+    def _check_energy(self, dt: float) -> None:
+        """Energy growth without a source: E_k - W_g may only fall.
+
+        W_g, the work of gravity on the moving particles, is summed as m dt sum(g . u^{n+1}):
+        positions advance by u^{n+1} dt (Eqs. 11, 14), so this is the potential energy
+        released, also along periodic axes where heights wrap."""
+        m = self.model.particle_mass
+        u = self.state.velocity[self.state.kind == Kind.MOVING]
+        self.gravity_work += m * dt * float((u @ self.model.gravity_vector).sum())
+        ke = 0.5 * m * float((u * u).sum())
+        self.peak_kinetic = max(self.peak_kinetic, ke)
+        self.excess = ke - self.gravity_work
+        self.excess_min = min(self.excess_min, self.excess)
+        growth = self.excess - self.excess_min
+        if growth > self.energy_growth_fraction * self.energy_scale():
+            raise SimulationError(
+                f"energy grew without a source at step {self.steps}, t = {self.time:.6g} s: "
+                f"kinetic energy minus gravity work rose by {growth:.4g} J, more than "
+                f"{self.energy_growth_fraction:g} x the energy scale {self.energy_scale():.4g} J;"
+                " the run is blowing up; the last checkpoint is kept")
 
     def _remove_escaped(self) -> int:
         """Remove moving particles outside the domain box; returns how many."""
@@ -310,7 +340,14 @@ class Simulation:
             self.initial_pressure()
         series = ts = forces = None
         if self.out_dir is not None:
+            from .output.disk import check_disk, output_bytes
+
             self.out_dir.mkdir(parents=True, exist_ok=True)
+            check_disk(self.out_dir, output_bytes(self.state.size, self.end_time - self.time,
+                                                  self.output_interval, self.keep_checkpoints,
+                                                  self.write_snapshots))
+            if not self.resumed:
+                self._write_record()
             self._write_summary("running", 0.0)
             ts = TimeseriesWriter(self.out_dir / "timeseries.csv",
                                   resume_after_step=self.steps if self.resumed else None)
@@ -394,9 +431,16 @@ class Simulation:
                     rate = self.steps / elapsed
                     bar.set_postfix_str(f"dt={dt:.2e} s, {rate:.1f} steps/s")
                     bar.update(dt)
+        except OSError as e:  # a full disk, a folder removed under the run
+            err = SimulationError(
+                f"writing the output failed at step {self.steps}, t = {self.time:.6g} s "
+                f"({e.strerror or e}: {e.filename or self.out_dir}); every file written "
+                "atomically is whole and the last checkpoint is kept: free space and "
+                f"continue with snowmps resume {self.out_dir}")
+            self._try_summary(f"failed: {err}", time.perf_counter() - wall0)
+            raise err from None
         except SimulationError as e:
-            if self.out_dir is not None:
-                self._write_summary(f"failed: {e}", time.perf_counter() - wall0)
+            self._try_summary(f"failed: {e}", time.perf_counter() - wall0)
             raise
         finally:
             for sig, old in handlers.items():
@@ -443,8 +487,8 @@ class Simulation:
             "description": self.case.description,
             "parameters": self.case.parameters,
             "model": self.model.as_dict(),
-            "versions": _versions(),
-            "command": sys.argv,
+            "versions": versions(),
+            "command": self.command,
             "end_time_s": self.end_time,
             "time_s": self.time,
             "steps": self.steps,
@@ -470,6 +514,23 @@ class Simulation:
             "neighbor_builds": self.work.builds,
             "preconditioner_setups": self.work.solver.setups,
         }
+
+    def _try_summary(self, status: str, wall: float) -> None:
+        """Mark summary.json failed if the disk lets us (it may be the disk that failed)."""
+        if self.out_dir is not None:
+            try:
+                self._write_summary(status, wall)
+            except OSError:
+                pass
+
+    def _write_record(self) -> None:
+        """The reproducibility record: ``run.json`` (command line, versions of snowmps and of
+        every dependency, platform, threads, the case's parameters) and, for a scenario,
+        ``scenario.toml``, the resolved scenario with every default filled in, which
+        ``snowmps run`` takes as it is to repeat the run."""
+        from .output.record import write_record
+
+        write_record(self.out_dir, self.case, self.model, self.command)
 
     def _write_summary(self, status: str, wall: float) -> dict:
         s = self.summary(status, wall)

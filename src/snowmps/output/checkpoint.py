@@ -15,12 +15,13 @@ from pathlib import Path
 
 from .atomic import atomic_path
 
-FORMAT = 1
+FORMAT = 2
 FIELDS = ("time", "steps", "next_output", "next_checkpoint", "snapshot_entries",
           "deposited_total", "eroded_total", "initial_moving", "initial_erodible",
           "stage_seconds", "end_time", "output_interval", "checkpoint_interval",
           "checkpoint_wall_interval", "keep_checkpoints", "write_snapshots", "removed_total",
-          "unconverged_solves", "allow_unconverged", "max_step_fraction", "domain", "peaks")
+          "unconverged_solves", "allow_unconverged", "max_step_fraction", "domain", "peaks",
+          "energy_growth_fraction", "gravity_work", "peak_kinetic", "excess_min", "excess")
 
 
 def save_checkpoint(sim, folder: Path, keep: int) -> Path:

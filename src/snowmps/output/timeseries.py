@@ -9,7 +9,8 @@ from pathlib import Path
 COLUMNS = ("step", "time_s", "dt_s", "moving", "inner_wall", "dummy_wall", "erodible",
            "erodible_initial", "deposited", "eroded", "deposited_total", "eroded_total",
            "snow_total", "snow_mass_kg", "removed", "removed_total",
-           "kinetic_energy_J", "max_speed_m_s", "front_m", "free_surface", "collisions",
+           "kinetic_energy_J", "gravity_work_J", "energy_growth_J", "max_speed_m_s", "front_m",
+           "free_surface", "collisions",
            "solve_iterations", "solve_residual", "viscous_iterations", "max_viscosity_Pa_s",
            "wall_seconds")
 
@@ -28,8 +29,11 @@ class TimeseriesWriter:
             from .atomic import write_text
 
             lines = self.path.read_text().splitlines()
+            # whole rows only: a row cut short by a crash or a full disk is dropped
+            fields = len(self.columns) - 1
             keep = [lines[0]] + [ln for ln in lines[1:]
-                                 if ln and ln.split(",", 1)[0].isdigit()
+                                 if ln.count(",") == fields
+                                 and ln.split(",", 1)[0].isdigit()
                                  and int(ln.split(",", 1)[0]) <= resume_after_step]
             write_text(self.path, "\n".join(keep) + "\n")
             self._file = open(self.path, "a", newline="")

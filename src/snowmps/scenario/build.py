@@ -22,9 +22,9 @@ from ..state import Kind, ParticleState
 from .chute import _across, chute_profile, chute_walls
 from .load import ScenarioError
 from .obstacles import BUILDERS
+from .resources import BYTES_PER_PARTICLE, available_memory, check_memory
 from .schema import Scenario
 
-BYTES_PER_PARTICLE = 4500  # measured: 433 MiB peak at 100k particles (docs/performance.md)
 
 
 def build_model(sc: Scenario) -> MPSModel:
@@ -84,7 +84,21 @@ def resolve_path(name: str, base_dir: Path | None) -> Path:
     return (base_dir or Path.cwd()) / p
 
 
+def resolved(sc: Scenario, base_dir: Path | None) -> dict:
+    """The scenario as plain data with every default filled in and its data files as
+    absolute paths: what the run's record keeps (output/record.py)."""
+    data = sc.model_dump(mode="json")
+    if data["terrain"].get("path"):
+        data["terrain"]["path"] = str(resolve_path(data["terrain"]["path"], base_dir).resolve())
+    for r in data["release"]:
+        if r.get("path"):
+            r["path"] = str(resolve_path(r["path"], base_dir).resolve())
+    return data
+
+
 def build_case(sc: Scenario, base_dir: Path | None = None) -> Case:
+    """The case of a scenario; first makes sure it fits in memory (scenario/resources.py)."""
+    check_memory(sc, base_dir)
     if sc.terrain.type == "dem":
         return _build_dem_case(sc, base_dir)
     model = build_model(sc)
@@ -152,7 +166,7 @@ def build_case(sc: Scenario, base_dir: Path | None = None) -> Case:
                 end_time=sc.end_time_s, output_interval=sc.output.interval_s,
                 flow_direction=np.array([1.0, 0.0, 0.0]), front_origin=0.0,
                 raster=(grid, cos),
-                parameters=dict(scenario=sc.model_dump(mode="json"), obstacles=names,
+                parameters=dict(scenario=resolved(sc, base_dir), obstacles=names,
                                 wall_layers=layers, runout_start_x_m=float(x1),
                                 chute_end_x_m=float(x_end)))
 
@@ -237,7 +251,7 @@ def _build_dem_case(sc: Scenario, base_dir: Path | None) -> Case:
     return Case(name=sc.name, description=sc.description or sc.name, model=model, state=state,
                 end_time=sc.end_time_s, output_interval=sc.output.interval_s,
                 flow_direction=down, front_origin=float(c @ down), raster=(grid, cos),
-                parameters=dict(scenario=sc.model_dump(mode="json"), obstacles=[],
+                parameters=dict(scenario=resolved(sc, base_dir), obstacles=[],
                                 wall_layers=layers, dem=str(t.path),
                                 dem_cellsize_m=dem.cellsize))
 
@@ -261,4 +275,5 @@ def summary(case: Case) -> dict:
                 snow_mass_kg=float((s.count(Kind.MOVING) + s.count(Kind.ERODIBLE))
                                    * case.model.particle_mass),
                 estimated_memory_MiB=round(s.size * BYTES_PER_PARTICLE / 2**20, 1),
+                available_memory_MiB=round(available_memory() / 2**20, 1),
                 end_time_s=case.end_time, spacing_m=case.model.spacing)

@@ -1,0 +1,156 @@
+"""What a scenario will cost before it is built: particle count and memory.
+
+A particle spacing a little too fine for the machine would otherwise fill the memory while the
+particles are generated, long before the run could say why. The estimate below needs only the
+scenario's dimensions (and, for a DEM, the DEM itself to measure the surface area), so it is
+made first, in :func:`snowmps.scenario.build.build_case`, and a scenario that cannot fit is an
+error naming ``spacing_m`` and a spacing that would fit (docs/robustness.md).
+
+Counts: snow volume / l0^dim, wall area / l0^(dim-1) x the number of wall layers. They agree
+with the built cases within about 20 % (tests/test_resources.py); memory is the count times
+the measured ``BYTES_PER_PARTICLE``.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from ..geometry import inner_wall_layers_needed, wall_layers_needed
+from .load import ScenarioError
+from .schema import Scenario
+
+BYTES_PER_PARTICLE = 4500  # measured: 433 MiB peak at 100k particles (docs/performance.md)
+
+
+def _polygon_area(xy: np.ndarray) -> float:
+    x, y = xy[:, 0], xy[:, 1]
+    return 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
+
+
+def _dem_area(sc: Scenario, base_dir: Path | None) -> float:
+    """Surface area (m^2) of the DEM inside the terrain extent (slopes included)."""
+    from .build import resolve_path
+    from .terrain import TerrainError, read_dem
+
+    try:
+        dem = read_dem(resolve_path(sc.terrain.path, base_dir))
+    except TerrainError as e:
+        raise ScenarioError(str(e)) from None
+    xmin, xmax, ymin, ymax = sc.terrain.extent_m
+    zy, zx = np.gradient(dem.z, dem.y, dem.x)
+    stretch = np.sqrt(1 + zx * zx + zy * zy)
+    sel = ((dem.x >= xmin) & (dem.x <= xmax))[None, :] & ((dem.y >= ymin)
+                                                          & (dem.y <= ymax))[:, None]
+    mean = float(np.nanmean(stretch[sel])) if sel.any() else 1.0
+    return (xmax - xmin) * (ymax - ymin) * (mean if np.isfinite(mean) else 1.0)
+
+
+def _release_volume(sc: Scenario, base_dir: Path | None) -> float:
+    """Snow volume (m^3; m^2 in 2D) of the release areas, thicknesses in whole layers."""
+    from .build import resolve_path
+    from .terrain import TerrainError, read_polygons
+
+    l0, t, total = sc.spacing_m, sc.terrain, 0.0
+
+    def layered(thickness):
+        return max(1.0, np.floor(thickness / l0 + 0.5)) * l0
+
+    for r in sc.release:
+        if r.type == "box":
+            w = 1.0 if sc.dim == 2 else (r.width_m or t.width_m)
+            total += r.length_m * w * layered(r.thickness_m)
+        elif r.coordinates_m:
+            total += (_polygon_area(np.asarray(r.coordinates_m, float))
+                      * layered(r.thickness_m or 0))
+        else:
+            try:
+                polys = read_polygons(resolve_path(r.path, base_dir))
+            except TerrainError as e:
+                raise ScenarioError(str(e)) from None
+            for poly, attr in polys:
+                total += _polygon_area(np.asarray(poly, float)) * layered(r.thickness_m
+                                                                          or attr or 0)
+    return total
+
+
+def estimate_particles(sc: Scenario, base_dir: Path | None = None) -> dict:
+    """Estimated particle counts per group (snow, cover, walls) and in all."""
+    from .chute import chute_profile
+
+    l0, dim, t = sc.spacing_m, sc.dim, sc.terrain
+    re_d, re_l = sc.numerics.radius_density_l0, sc.numerics.radius_laplacian_l0
+    layers = wall_layers_needed(re_d, re_l, inner_wall_layers_needed(re_d))
+    if t.type == "dem":
+        area = _dem_area(sc, base_dir)
+        walls = layers * area / l0 ** 2
+        cover_area = area
+        if sc.cover is not None:
+            xmin, xmax = t.extent_m[:2]
+            lo, hi = max(xmin, sc.cover.from_x_m), min(xmax, sc.cover.to_x_m)
+            cover_area = area * max(hi - lo, 0.0) / (xmax - xmin)
+    else:
+        xs, zs = chute_profile(t.slope_deg, t.slope_length_m, t.runout_length_m,
+                               t.side_wall_height_m)
+        path = float(np.hypot(np.diff(xs), np.diff(zs)).sum())
+        if dim == 2:
+            walls = layers * path / l0
+        else:
+            # the bed reaches under the side walls, which stand layers * l0 thick
+            bed = t.width_m + 2 * layers * l0
+            walls = layers * path * (bed + 2 * t.side_wall_height_m) / l0 ** 2
+        cover_area = 0.0
+        if sc.cover is not None:
+            bed = path - 2 * t.side_wall_height_m
+            cover_area = bed * (1.0 if dim == 2 else t.width_m)
+    cover = 0.0
+    if sc.cover is not None:  # whole layers, at least one
+        cover = cover_area * max(1.0, np.floor(sc.cover.thickness_m / l0 + 0.5)) / l0 ** (dim - 1)
+    snow = _release_volume(sc, base_dir) / l0 ** dim
+    counts = dict(snow=int(snow), cover=int(cover), walls=int(walls))
+    counts["total"] = sum(counts.values())
+    return counts
+
+
+def available_memory() -> int:
+    """Bytes this run may use: $SNOWMPS_MEMORY_LIMIT_MIB, else MemAvailable, else RAM."""
+    limit = os.environ.get("SNOWMPS_MEMORY_LIMIT_MIB")
+    if limit:
+        return int(float(limit) * 2 ** 20)
+    try:
+        for line in Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemAvailable:"):
+                return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+
+
+def _coarsening(counts: dict, dim: int, budget: float) -> float:
+    """Factor k >= 1 by which the spacing must grow for the count to fit ``budget``: snow
+    scales as k^-dim, walls and cover (layers of fixed count) as k^-(dim-1)."""
+    volume, surface = counts["snow"], counts["walls"] + counts["cover"]
+    lo, hi = 1.0, 2.0
+    while volume / hi ** dim + surface / hi ** (dim - 1) > budget:
+        hi *= 2
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if volume / mid ** dim + surface / mid ** (dim - 1) > budget else (lo, mid)
+    return hi
+
+
+def check_memory(sc: Scenario, base_dir: Path | None = None) -> dict:
+    """Raise ScenarioError when the scenario cannot fit in memory; returns the estimate."""
+    counts = estimate_particles(sc, base_dir)
+    need = counts["total"] * BYTES_PER_PARTICLE
+    have = available_memory()
+    if need > have:
+        fits = sc.spacing_m * _coarsening(counts, sc.dim, 0.8 * have / BYTES_PER_PARTICLE)
+        raise ScenarioError(
+            f"spacing_m = {sc.spacing_m:g} m needs about {counts['total']:,} particles and "
+            f"{need / 2**30:.1f} GiB of memory, but {have / 2**30:.1f} GiB is available; "
+            f"use spacing_m >= {fits:.3g} m or a smaller terrain extent or release")
+    return dict(particles=counts, memory_MiB=round(need / 2 ** 20, 1),
+                available_MiB=round(have / 2 ** 20, 1))
