@@ -10,6 +10,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from .plots.run import FIGURES
+
 VALIDATIONS = ("hydrostatic-2d", "hydrostatic-3d", "dam-break-2d", "dam-break-3d",
                "bingham-poiseuille", "coulomb-slope", "stopping", "erosion-threshold")
 
@@ -78,6 +80,15 @@ def _parser() -> argparse.ArgumentParser:
 
     sub.add_parser("cases", help="list the built-in scenarios and cases")
 
+    cp = sub.add_parser("compare", help="overlay the propagation curves of several runs")
+    cp.add_argument("runs", nargs="+", type=Path, metavar="RUN", help="run folders")
+    cp.add_argument("--out", type=Path, default=Path("compare"),
+                    help="folder for compare_propagation.png/.csv (default ./compare)")
+
+    rp = sub.add_parser("report", help="write RUN/report.html: summary, numbers, mass "
+                                       "balance, forces and figures on one page")
+    rp.add_argument("run", type=Path, help="run folder")
+
     c = sub.add_parser("check", help="validate a scenario without running it, print a summary")
     c.add_argument("scenario", help="scenario file (.toml) or built-in scenario")
     c.add_argument("--spacing", type=_positive("--spacing"), help="override spacing_m (m)")
@@ -87,8 +98,12 @@ def _parser() -> argparse.ArgumentParser:
                     help="the scenario reference as Markdown (docs/scenarios-reference.md)")
 
     pl = sub.add_parser("plot", help="figures: 'rheology' draws the constitutive law (Fig. 4); "
-                                     "a run folder gets its propagation and snapshot figures")
+                                     "a run folder gets its figures in RUN/figures/")
     pl.add_argument("what", help="'rheology' or a run folder")
+    pl.add_argument("figures", nargs="*", metavar="FIGURE",
+                    help=f"for a run folder: some of {', '.join(FIGURES)} (default: all)")
+    pl.add_argument("--times", type=_non_negative("--times"), nargs="+", default=None,
+                    help="snapshot times (s) for the snapshots figure (default 1 2 3 4)")
     pl.add_argument("--viscosity", type=_non_negative("--viscosity"), default=0.012,
                     help="plastic viscosity eta (Pa s, default 0.012)")
     pl.add_argument("--adhesive-force", type=_non_negative("--adhesive-force"), default=100.0,
@@ -177,9 +192,12 @@ def _finish(sim, out, args) -> int:
         return 3
     figures = ""
     if not getattr(args, "no_figures", False):
+        from .output.report import write_report
         from .plots.run import all_figures
 
         figures = ", figures/" if all_figures(out) else ""
+        write_report(out, make_figures=False)
+        figures += ", report.html"
     print(f"finished {summary['steps']} steps in {summary['wall_seconds']:.1f} s; "
           f"results in {out}/ (particles.pvd, timeseries.csv, summary.json{figures})",
           file=sys.stderr)
@@ -254,15 +272,24 @@ def _plot(args) -> int:
     from .plots.rheology import plot_constitutive_law
 
     if args.what != "rheology":
-        from .plots.run import all_figures
+        from .plots.run import figure
 
-        run = Path(args.what)
-        if not (run / "timeseries.csv").is_file():
-            raise UsageError(f"{run} is not a run folder (no timeseries.csv); "
-                             "give 'rheology' or a folder written by snowmps run")
-        for f in all_figures(run):
-            print(f"wrote {f}", file=sys.stderr)
-        return 0
+        run = _run_folder(Path(args.what))
+        bad = [f for f in args.figures if f not in FIGURES]
+        if bad:
+            raise UsageError(f"unknown figure {bad[0]!r}; valid: {', '.join(FIGURES)}")
+        wrote = 0
+        for name in args.figures or FIGURES:
+            options = {"times": args.times} if name == "snapshots" and args.times else {}
+            f = figure(run, name, **options)
+            if f is None:
+                print(f"{name}: nothing to draw in {run}", file=sys.stderr)
+            else:
+                wrote += 1
+                print(f"wrote {f}", file=sys.stderr)
+        return 0 if wrote else 1
+    if args.figures:
+        raise UsageError("'rheology' takes no figure names")
     defaults = Rheology()
     _check_writable(args.out.parent if str(args.out.parent) else Path("."))
     png, csv = plot_constitutive_law(
@@ -272,6 +299,32 @@ def _plot(args) -> int:
         switching_shear_rate=args.switching_shear_rate or defaults.switching_shear_rate,
         dilatant_coefficient=args.dilatant_coefficient)
     print(f"wrote {png} and {csv}", file=sys.stderr)
+    return 0
+
+
+def _run_folder(run: Path) -> Path:
+    if not (run / "timeseries.csv").is_file() or not (run / "summary.json").is_file():
+        raise UsageError(f"{run} is not a run folder (no timeseries.csv and summary.json); "
+                         "give a folder written by snowmps run")
+    return run
+
+
+def _compare(args) -> int:
+    from .plots.compare import compare
+
+    runs = [_run_folder(r) for r in args.runs]
+    _check_writable(args.out)
+    png = compare(runs, args.out)
+    print(f"wrote {png} and {png.with_suffix('.csv')}", file=sys.stderr)
+    return 0
+
+
+def _report(args) -> int:
+    from .output.report import write_report
+
+    run = _run_folder(args.run)
+    _check_writable(run)
+    print(f"wrote {write_report(run)}", file=sys.stderr)
     return 0
 
 
@@ -290,7 +343,8 @@ def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     args.command_line = ["snowmps", *argv]
     handlers = {"run": _run, "validate": _validate, "cases": _cases, "plot": _plot,
-                "check": _check, "schema": _schema, "resume": _resume}
+                "check": _check, "schema": _schema, "resume": _resume, "compare": _compare,
+                "report": _report}
     try:
         return handlers[args.command](args)
     except (UsageError, ValueError) as e:

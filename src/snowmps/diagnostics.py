@@ -24,6 +24,25 @@ def avalanche_snow(state: ParticleState) -> np.ndarray:
     return (state.kind == Kind.MOVING) | ((state.kind == Kind.ERODIBLE) & state.mobilised)
 
 
+def propagation_front(state: ParticleState, direction, origin: float = 0.0,
+                      percentile: float = 99.0) -> float:
+    """Propagation distance of the avalanche (m from ``origin`` along ``direction``): the
+    ``percentile`` of the downslope coordinate of the avalanche's snow (moving particles and
+    deposits, :func:`avalanche_snow`), i.e. the distance that all but (100 - percentile) %
+    of the snow mass has not passed.
+
+    Why a percentile (docs/results.md): every particle of that set only moves downslope
+    while the snow advances, so each order statistic, and this front, rises monotonically,
+    with no spray particle or thin sheet making it jump ahead or fall back; the leading
+    edge (:func:`front_position`) is what the dam-break data measure.
+    """
+    snow = avalanche_snow(state)
+    if not snow.any():
+        return float("nan")
+    s = state.position[snow] @ np.asarray(direction, float)
+    return float(np.percentile(s, percentile) - origin)
+
+
 def front_position(state: ParticleState, direction, origin: float = 0.0,
                    body: np.ndarray | None = None) -> float:
     """Front of the avalanche along ``direction`` (m from ``origin``).
@@ -42,3 +61,31 @@ def front_position(state: ParticleState, direction, origin: float = 0.0,
         return float("nan")
     s = state.position[snow] @ np.asarray(direction, float)
     return float(s.max() - origin)
+
+
+def obstacle_retention(state: ParticleState, n_obstacles: int, direction, particle_mass: float,
+                       toe: float = -np.inf) -> list[dict]:
+    """Snow retained upstream of each tagged obstacle and snow that passed it (kg).
+
+    Along ``direction`` (the case's flow direction) an obstacle spans [s_face, s_back], the
+    extent of its particles. *Retained* is the avalanche's snow (:func:`avalanche_snow`)
+    between the foot of the slope ``toe`` (the start of the runout, where obstacles stand)
+    and the upstream face; snow still on the slope has not reached the structure and does not
+    count. *Passed* is the avalanche's snow beyond the downstream face s_back
+    (docs/results.md). The masses are per metre of width in 2D.
+    """
+    d = np.asarray(direction, float)
+    snow = avalanche_snow(state)
+    s_snow = state.position[snow] @ d
+    out = []
+    for k in range(n_obstacles):
+        s_obs = state.position[state.tag == k] @ d
+        if not len(s_obs):
+            out.append(dict(face_m=np.nan, retained_mass_kg=0.0, passed_mass_kg=0.0))
+            continue
+        face, back = float(s_obs.min()), float(s_obs.max())
+        retained = int(((s_snow >= toe) & (s_snow < face)).sum())
+        passed = int((s_snow > back).sum())
+        out.append(dict(face_m=face, retained_mass_kg=retained * particle_mass,
+                        passed_mass_kg=passed * particle_mass))
+    return out

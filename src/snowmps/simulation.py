@@ -16,7 +16,8 @@ from pathlib import Path
 import numpy as np
 
 from .cases.base import Case
-from .diagnostics import avalanche_snow, front_position, kinetic_energy, max_speed
+from .diagnostics import (avalanche_snow, front_position, kinetic_energy, max_speed,
+                          propagation_front)
 from .output.atomic import write_text
 from .output.record import versions
 from .output.timeseries import TimeseriesWriter
@@ -117,6 +118,12 @@ class Simulation:
         self.removed_total = {"moving": 0}
         self.removed_step = 0
         self.peaks = self._peak_fields()
+        # whole-run figures for the summary: runout (largest front), peak speed, and per
+        # obstacle the peak force magnitude and peak pressure
+        self.max_front = float("nan")
+        self.peak_speed = 0.0
+        self.obstacle_peaks = {name: {"peak_force_N": 0.0, "peak_pressure_Pa": 0.0}
+                               for name in self.obstacles}
         self.rasters: dict | None = None
 
     def __repr__(self) -> str:
@@ -125,8 +132,14 @@ class Simulation:
                 f"particles={self.state.size} {c}, t={self.time:.4g}/{self.end_time:g} s, "
                 f"steps={self.steps})")
 
+    def propagation(self) -> float:
+        """Propagation distance (m): the case's percentile of the snow's downslope coordinate
+        (diagnostics.propagation_front); the ``front_m`` of timeseries.csv and figures."""
+        return propagation_front(self.state, self.case.flow_direction, self.case.front_origin,
+                                 getattr(self.case, "front_percentile", 99.0))
+
     def front(self) -> float:
-        """Front position (m) along the case's flow direction, spray excluded.
+        """Leading edge (m) along the case's flow direction, spray excluded.
 
         Computed once per step: the timeseries row and callbacks ask for it in the same step."""
         if self._front is not None and self._front[0] == self.steps:
@@ -145,6 +158,10 @@ class Simulation:
         return value
 
     def _row(self, info, wall) -> dict:
+        front, speed = self.propagation(), max_speed(self.state)
+        if np.isfinite(front):
+            self.max_front = float(np.nanmax([self.max_front, front]))
+        self.peak_speed = max(self.peak_speed, speed)
         c = self.state.counts()
         snow = c["moving"] + c["erodible"]
         return dict(step=self.steps, time_s=self.time, dt_s=info.dt, moving=c["moving"],
@@ -157,7 +174,7 @@ class Simulation:
                     kinetic_energy_J=kinetic_energy(self.state, self.model.particle_mass),
                     gravity_work_J=self.gravity_work,
                     energy_growth_J=self.excess - self.excess_min,
-                    max_speed_m_s=max_speed(self.state), front_m=self.front(),
+                    max_speed_m_s=speed, front_m=front, leading_edge_m=self.front(),
                     free_surface=info.free_surface, collisions=info.collisions,
                     solve_iterations=info.solve.iterations,
                     solve_residual=float(info.solve.residual),
@@ -188,6 +205,17 @@ class Simulation:
     @property
     def obstacles(self) -> list[str]:
         return list(self.case.parameters.get("obstacles", []))
+
+    def obstacle_results(self) -> dict:
+        """Per named obstacle: peak force and pressure so far, snow retained upstream of it
+        and snow that passed it (diagnostics.obstacle_retention)."""
+        from .diagnostics import obstacle_retention
+
+        toe = self.case.parameters.get("runout_start_x_m", -np.inf)
+        masses = obstacle_retention(self.state, len(self.obstacles), self.case.flow_direction,
+                                    self.model.particle_mass, toe)
+        return {name: {**self.obstacle_peaks[name], **masses[k]}
+                for k, name in enumerate(self.obstacles)}
 
     def _force_rows(self) -> list[dict]:
         """One row per named obstacle: the pressure force of the snow on it and its peak
@@ -395,6 +423,10 @@ class Simulation:
                     ts.write(self._row(info, time.perf_counter() - t_step))
                 for row in force_rows:
                     forces.write(row)
+                    peak = self.obstacle_peaks[row["obstacle"]]
+                    peak["peak_force_N"] = max(peak["peak_force_N"], row["F_N"])
+                    peak["peak_pressure_Pa"] = max(peak["peak_pressure_Pa"],
+                                                   float(row["peak_pressure_Pa"]))
                 for cb in self.callbacks:
                     cb(self, info)
                 if self.time >= self.next_output - 1e-12:
@@ -508,8 +540,11 @@ class Simulation:
                 "removed_particles": dict(self.removed_total),
                 "unconverged_solves": self.unconverged_solves,
             },
-            "final": {"front_m": self.front(), "max_speed_m_s": max_speed(self.state),
+            "final": {"front_m": self.propagation(), "leading_edge_m": self.front(),
+                      "max_speed_m_s": max_speed(self.state),
                       "kinetic_energy_J": kinetic_energy(self.state, self.model.particle_mass)},
+            "results": {"runout_m": self.max_front, "peak_speed_m_s": self.peak_speed},
+            "obstacles": self.obstacle_results(),
             "rasters": self.rasters,
             "neighbor_builds": self.work.builds,
             "preconditioner_setups": self.work.solver.setups,

@@ -20,6 +20,9 @@ class Case:
     output_interval: float  # s between VTU snapshots
     flow_direction: np.ndarray = field(default_factory=lambda: np.array([1.0, 0.0, 0.0]))
     front_origin: float = 0.0  # m, along flow_direction
+    # the propagation front is this percentile of the snow's downslope coordinate
+    # (diagnostics.propagation_front)
+    front_percentile: float = 99.0
     parameters: dict = field(default_factory=dict)  # case geometry, for validation and records
     # the grid of the peak-value rasters and the cosine of the terrain slope per cell
     # (output/rasters.py); None: 2 l0 cells over the walls' extent, flat

@@ -21,7 +21,8 @@ FIELDS = ("time", "steps", "next_output", "next_checkpoint", "snapshot_entries",
           "stage_seconds", "end_time", "output_interval", "checkpoint_interval",
           "checkpoint_wall_interval", "keep_checkpoints", "write_snapshots", "removed_total",
           "unconverged_solves", "allow_unconverged", "max_step_fraction", "domain", "peaks",
-          "energy_growth_fraction", "gravity_work", "peak_kinetic", "excess_min", "excess")
+          "energy_growth_fraction", "gravity_work", "peak_kinetic", "excess_min", "excess",
+          "max_front", "peak_speed", "obstacle_peaks")
 
 
 def save_checkpoint(sim, folder: Path, keep: int) -> Path:

@@ -10,7 +10,7 @@ COLUMNS = ("step", "time_s", "dt_s", "moving", "inner_wall", "dummy_wall", "erod
            "erodible_initial", "deposited", "eroded", "deposited_total", "eroded_total",
            "snow_total", "snow_mass_kg", "removed", "removed_total",
            "kinetic_energy_J", "gravity_work_J", "energy_growth_J", "max_speed_m_s", "front_m",
-           "free_surface", "collisions",
+           "leading_edge_m", "free_surface", "collisions",
            "solve_iterations", "solve_residual", "viscous_iterations", "max_viscosity_Pa_s",
            "wall_seconds")
 

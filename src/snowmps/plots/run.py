@@ -53,17 +53,28 @@ def propagation(run: Path, out: Path | None = None) -> Path:
     return out / "propagation.png"
 
 
-def _snapshot_index(run: Path):
-    text = (run / "particles.pvd").read_text()
-    return [(float(t), run / f) for t, f in re.findall(r'timestep="([^"]+)"[^>]*file="([^"]+)"',
-                                                      text)]
+def snapshot_index(run: Path) -> list[tuple[float, Path]]:
+    """(time, VTU path) of each snapshot of the run, from particles.pvd."""
+    pvd = Path(run) / "particles.pvd"
+    if not pvd.is_file():
+        return []
+    return [(float(t), Path(run) / f) for t, f in
+            re.findall(r'timestep="([^"]+)"[^>]*file="([^"]+)"', pvd.read_text())]
+
+
+def read_frame(path: Path) -> dict:
+    """Points, kind, speed of one snapshot and its snow mask (moving or erodible)."""
+    import meshio
+
+    m = meshio.read(path)
+    kind = m.point_data["kind"]
+    return {"points": m.points, "kind": kind, "speed": m.point_data["speed"],
+            "snow": (kind == 0) | (kind == 3)}
 
 
 def snapshots(run: Path, times=(1.0, 2.0, 3.0, 4.0), out: Path | None = None) -> Path | None:
-    import meshio
-
     run = Path(run)
-    index = _snapshot_index(run)
+    index = snapshot_index(run)
     if not index:
         return None
     t_all = np.array([t for t, _ in index])
@@ -77,30 +88,34 @@ def snapshots(run: Path, times=(1.0, 2.0, 3.0, 4.0), out: Path | None = None) ->
         chosen = [len(index) - 1]
     out = Path(out or run / "figures")
     out.mkdir(parents=True, exist_ok=True)
-    plt = _plt()
-    fig, axes = plt.subplots(len(chosen), 2, figsize=(12, 2.8 * len(chosen)), squeeze=False,
-                             layout="constrained")
     rows = []
     vmax = 0.0
     frames = []
     for k in chosen:
-        m = meshio.read(index[k][1])
-        kind = m.point_data["kind"]
-        speed = m.point_data["speed"]
-        snow = (kind == 0) | (kind == 3)
-        frames.append((index[k][0], m.points, kind, speed, snow))
+        f = read_frame(index[k][1])
+        kind, speed, snow = f["kind"], f["speed"], f["snow"]
+        frames.append((index[k][0], f["points"], kind, speed, snow))
         if snow.any():
             vmax = max(vmax, float(speed[snow].max()))
-    for (t, p, kind, speed, snow), (a_side, a_plan) in zip(frames, axes):
+    three_d = np.ptp(frames[0][1][:, 1]) > 0  # a 2D run has no plan view
+    views = ((0, 2), (0, 1)) if three_d else ((0, 2),)
+    plt = _plt()
+    fig, axes = plt.subplots(len(chosen), len(views), figsize=(6 * len(views) + 1,
+                                                               2.8 * len(chosen)),
+                             squeeze=False, layout="constrained")
+    for (t, p, kind, speed, snow), row_axes in zip(frames, axes):
         walls = ~snow
         step = max(1, int(walls.sum() // 20000))
-        for ax, (i, j) in ((a_side, (0, 2)), (a_plan, (0, 1))):
+        for ax, (i, j) in zip(row_axes, views):
             ax.scatter(p[walls, i][::step], p[walls, j][::step], s=0.3, c="0.75", lw=0)
             sc = ax.scatter(p[snow, i], p[snow, j], s=1.5, c=speed[snow], cmap="viridis",
                             vmin=0, vmax=vmax or 1.0, lw=0)
             ax.set_aspect("equal", adjustable="datalim")
-        a_side.set_title(f"t = {t:.2f} s, side view (x-z)")
-        a_plan.set_title(f"t = {t:.2f} s, plan view (x-y)")
+            ax.set_xlabel(f"{'xyz'[i]} (m)")
+            ax.set_ylabel(f"{'xyz'[j]} (m)")
+        row_axes[0].set_title(f"t = {t:.2f} s, side view (x-z)")
+        if three_d:
+            row_axes[1].set_title(f"t = {t:.2f} s, plan view (x-y)")
         rows.append([f"{t:.6g}", int(snow.sum()), f"{p[snow, 0].max() if snow.any() else np.nan:.6g}"])
     fig.colorbar(sc, ax=axes.ravel().tolist(), label="speed (m/s)", shrink=0.8)
     _save(fig, out / "snapshots.png")
@@ -171,6 +186,18 @@ def deposit_map(run: Path, out: Path | None = None) -> Path | None:
     return out / "deposit.png"
 
 
-def all_figures(run: Path) -> list[Path]:
-    return [p for p in (propagation(run), snapshots(run), forces(run), deposit_map(run))
-            if p is not None]
+FIGURES = ("propagation", "snapshots", "forces", "deposit", "animation")
+
+
+def figure(run: Path, name: str, **options) -> Path | None:
+    """One named figure of a run folder (None where the run has nothing to draw)."""
+    from .animation import animation
+
+    makers = {"propagation": propagation, "snapshots": snapshots, "forces": forces,
+              "deposit": deposit_map, "animation": animation}
+    return makers[name](Path(run), **options)
+
+
+def all_figures(run: Path, animate: bool = True) -> list[Path]:
+    names = FIGURES if animate else FIGURES[:-1]
+    return [p for p in (figure(run, n) for n in names) if p is not None]

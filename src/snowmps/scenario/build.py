@@ -164,6 +164,7 @@ def build_case(sc: Scenario, base_dir: Path | None = None) -> Case:
     cos = np.tile(np.where(xc < x1, np.cos(np.radians(t.slope_deg)), 1.0), grid.ny)
     return Case(name=sc.name, description=sc.description or sc.name, model=model, state=state,
                 end_time=sc.end_time_s, output_interval=sc.output.interval_s,
+                front_percentile=sc.output.front_percentile,
                 flow_direction=np.array([1.0, 0.0, 0.0]), front_origin=0.0,
                 raster=(grid, cos),
                 parameters=dict(scenario=resolved(sc, base_dir), obstacles=names,
@@ -250,6 +251,7 @@ def _build_dem_case(sc: Scenario, base_dir: Path | None) -> Case:
     cos = np.where(np.isfinite(cos), cos, 1.0)
     return Case(name=sc.name, description=sc.description or sc.name, model=model, state=state,
                 end_time=sc.end_time_s, output_interval=sc.output.interval_s,
+                front_percentile=sc.output.front_percentile,
                 flow_direction=down, front_origin=float(c @ down), raster=(grid, cos),
                 parameters=dict(scenario=resolved(sc, base_dir), obstacles=[],
                                 wall_layers=layers, dem=str(t.path),

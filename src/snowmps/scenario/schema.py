@@ -203,6 +203,9 @@ Obstacle = Annotated[Union[Stakes, Board, Box], Field(discriminator="type")]
 
 class Output(Strict):
     interval_s: float = Field(0.1, gt=0, description="simulated time between snapshots")
+    front_percentile: float = Field(99.0, ge=50, le=100, description="the propagation front "
+                                    "is this percentile of the snow's downslope coordinate "
+                                    "(docs/results.md); 100: the farthest particle")
 
 
 class Scenario(Strict):

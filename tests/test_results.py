@@ -1,0 +1,143 @@
+"""Results people look at (issue 6): front curve, deposit volume, retained snow, compare,
+animation, and the HTML report checked in a real headless browser."""
+
+import json
+import os
+import re
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+
+from snowmps.cli import main
+from snowmps.output.timeseries import read_timeseries
+from snowmps.scenario.terrain import read_dem
+
+
+@pytest.fixture(scope="module")
+def stopping_run(tmp_path_factory):
+    """The improved model on the 2D slope with runout (l0 = 2 cm, 2.5 s): it deposits."""
+    out = tmp_path_factory.mktemp("results") / "slope"
+    assert main(["run", "slope-runout", "--spacing", "0.02", "--end-time", "2.5", "--quiet",
+                 "--out", str(out)]) == 0
+    return out
+
+
+def test_front_is_monotone_while_the_snow_advances(stopping_run):
+    ts = read_timeseries(stopping_run / "timeseries.csv")
+    front = ts["front_m"]
+    k = int(np.nanargmax(front))
+    assert front[k] > front[0] + 0.5  # it did advance
+    # up to the runout the front never falls back by more than one particle spacing
+    assert (front[:k + 1] >= np.maximum.accumulate(front[:k + 1]) - 0.02).all()
+    summary = json.loads((stopping_run / "summary.json").read_text())
+    assert summary["results"]["runout_m"] == pytest.approx(front[k], rel=1e-9)
+    assert summary["results"]["peak_speed_m_s"] == pytest.approx(ts["max_speed_m_s"].max())
+
+
+def test_deposit_volume_from_the_raster_matches_the_deposited_particles(stopping_run):
+    summary = json.loads((stopping_run / "summary.json").read_text())
+    l0 = summary["model"]["spacing"]
+    final = np.load(stopping_run / "final_state.npz")
+    deposited = (final["kind"] == 3) & final["mobilised"]
+    assert deposited.sum() > 20
+    volume = deposited.sum() * l0 ** 2  # 2D: m^3 per metre of width
+    assert summary["rasters"]["deposit_volume_m3"] == pytest.approx(volume, rel=0.05)
+    # the written raster itself, on the flat runout (cos = 1): depth x cell area
+    raster = read_dem(stopping_run / "rasters" / "slope-runout_deposit.asc")
+    toe = 1.0 * np.cos(np.radians(35.0))  # slope 1 m long at 35 degrees
+    on_runout = raster.x > toe + raster.cellsize
+    from_raster = np.nansum(raster.z[:, on_runout]) * raster.cellsize  # 1 m wide row
+    x = final["position"][deposited, 0]
+    assert from_raster == pytest.approx((x > toe + 1.5 * raster.cellsize).sum() * l0 ** 2,
+                                        rel=0.05)
+
+
+def test_snow_retained_upstream_of_an_obstacle(tmp_path):
+    out = tmp_path / "stakes"
+    assert main(["run", "lab-stakes-0.04", "--dim", "2", "--spacing", "0.02", "--end-time",
+                 "0.05", "--quiet", "--no-figures", "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    o = summary["obstacles"]["stakes"]
+    assert set(o) >= {"peak_force_N", "peak_pressure_Pa", "retained_mass_kg",
+                      "passed_mass_kg", "face_m"}
+    # put snow by hand on both sides of the stakes and recount (diagnostics.py)
+    from snowmps.diagnostics import obstacle_retention
+    from snowmps.state import Kind, ParticleState
+
+    pos = np.array([[4.0, 0, 0], [4.5, 0, 0], [4.6, 0, 0], [4.7, 0, 0], [5.0, 0, 0]])
+    kind = np.array([Kind.MOVING, Kind.MOVING, Kind.INNER_WALL, Kind.MOVING, Kind.MOVING],
+                    np.int8)
+    st = ParticleState.from_positions(pos, kind, np.zeros(5))
+    st.tag = np.array([-1, -1, 0, -1, -1], np.int16)
+    r = obstacle_retention(st, 1, [1.0, 0, 0], 2.0, toe=4.2)[0]
+    assert r == {"face_m": 4.6, "retained_mass_kg": 2.0, "passed_mass_kg": 4.0}
+
+
+def test_compare_overlays_runs_and_animation_is_a_gif(stopping_run, tmp_path):
+    other = tmp_path / "short"
+    assert main(["run", "slope-runout", "--spacing", "0.04", "--end-time", "0.5", "--quiet",
+                 "--no-figures", "--out", str(other)]) == 0
+    assert main(["compare", str(stopping_run), str(other), "--out", str(tmp_path / "c")]) == 0
+    rows = (tmp_path / "c" / "compare_propagation.csv").read_text().splitlines()
+    assert rows[0] == "run,time_s,front_m"
+    assert {r.split(",")[0] for r in rows[1:]} == {"slope", "short"}
+    assert (tmp_path / "c" / "compare_propagation.png").stat().st_size > 10_000
+    assert main(["compare", str(tmp_path)]) == 2  # not a run folder
+    gif = stopping_run / "figures" / "animation.gif"
+    head = gif.read_bytes()[:6]
+    assert head in (b"GIF87a", b"GIF89a")
+    from PIL import Image
+
+    with Image.open(gif) as im:
+        assert im.n_frames >= 20  # one per snapshot (every 0.1 s of 2.5 s)
+
+
+def _browser():
+    for name in ("chromium", "chromium-browser", "google-chrome"):
+        if shutil.which(name):
+            return shutil.which(name)
+    return None
+
+
+HARNESS = """<!DOCTYPE html><html><head><title>pending</title></head><body>
+<iframe id="f" src="{page}" width="1200" height="900"></iframe><script>
+document.getElementById("f").onload = function () {{
+  var d = this.contentDocument, imgs = Array.prototype.slice.call(d.images);
+  var ok = imgs.filter(function (i) {{ return i.complete && i.naturalWidth > 0; }});
+  document.title = "IMAGES " + ok.length + "/" + imgs.length + " SECTIONS " +
+                   d.querySelectorAll("h2").length;
+}};</script></body></html>"""
+
+
+def _render(page):
+    """Load ``page`` in headless Chromium; (images rendered, images, sections)."""
+    harness = page.parent / f"harness-{page.stem}.html"
+    harness.write_text(HARNESS.format(page=page.name))
+    dom = subprocess.run([_browser(), "--headless", "--no-sandbox", "--disable-gpu",
+                          "--allow-file-access-from-files", "--virtual-time-budget=15000",
+                          "--dump-dom", harness.as_uri()], capture_output=True, text=True,
+                         timeout=120).stdout
+    found = re.search(r"<title>IMAGES (\d+)/(\d+) SECTIONS (\d+)</title>", dom)
+    assert found, dom[:500]
+    return tuple(int(g) for g in found.groups())
+
+
+@pytest.mark.skipif(_browser() is None and not os.environ.get("SNOWMPS_REQUIRE_BROWSER"),
+                    reason="no Chromium on this machine (apt-get install chromium)")
+def test_report_loads_in_a_headless_browser_with_every_image(stopping_run):
+    page = stopping_run / "report.html"  # written by snowmps run
+    assert main(["report", str(stopping_run)]) == 0
+    text = page.read_text()
+    for heading in ("Scenario", "Main numbers", "Mass balance", "Figures", "Repeat this run"):
+        assert f"<h2>{heading}</h2>" in text
+    assert "Moving + erodible + removed = initial snow: <b>yes</b>" in text
+    ok, total, sections = _render(page)
+    assert total >= 3 and ok == total and sections >= 5  # propagation, snapshots, animation
+    # control: a broken image is seen as broken by the same check
+    broken = page.with_name("broken.html")
+    broken.write_text(re.sub(r'src="data:image/png;base64,[^"]{40}', 'src="data:image/png;base64,AAAA',
+                             text, count=1))
+    ok, total2, _ = _render(broken)
+    assert total2 == total and ok == total - 1
