@@ -6,6 +6,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 from scipy.spatial import cKDTree
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from snowmps.cli import _scenario_case
 from snowmps.scenario import ScenarioError
@@ -167,3 +169,74 @@ def test_field_run_writes_rasters_aligned_with_the_dem(tmp_path, monkeypatch):
     tif = tr.read_dem(out / "rasters" / "field-parabola_pfv.tif")
     asc = tr.read_dem(out / "rasters" / "field-parabola_pfv.asc")
     assert np.allclose(tif.z, asc.z, rtol=1e-5, atol=1e-6) and np.nanmax(asc.z) > 0
+
+
+def _tif(path, dem, crs):
+    import rasterio
+    from rasterio.transform import Affine
+
+    x0, _, _, y1 = dem.bounds
+    with rasterio.open(path, "w", driver="GTiff", height=dem.z.shape[0], width=dem.z.shape[1],
+                       count=1, dtype="float64", crs=crs,
+                       transform=Affine(dem.cellsize, 0, x0, 0, -dem.cellsize, y1)) as dst:
+        dst.write(dem.z[::-1], 1)
+    return path
+
+
+@needs_data
+def test_release_in_another_crs_than_the_dem_is_an_error(tmp_path):
+    dem = tr.read_dem(DATA / "avaframe-testCom1DFA/DEM_PF_Topo.asc")
+    rel = str(DATA / "avaframe-testCom1DFA/REL/relParabola.shp")  # .prj: MGI Austria Lambert
+    same = _tif(tmp_path / "same.tif", dem, "EPSG:31287")
+    other = _tif(tmp_path / "other.tif", dem, "EPSG:32633")
+    ok = _scenario(str(same), rel, [2880, 3000, -4060, -3940], 3.0)
+    assert build_case(parse_scenario(ok)).state.count(Kind.MOVING) > 0
+    bad = _scenario(str(other), rel, [2880, 3000, -4060, -3940], 3.0)
+    with pytest.raises(ScenarioError, match=r"release.0.path: relParabola.shp is in "
+                                            r"EPSG:31287 but the DEM is in EPSG:32633"):
+        build_case(parse_scenario(bad))
+
+
+_FILES = ["avaframe-testCom1DFA/DEM_PF_Topo.asc", "avaframe-testCom1DFA/REL/relParabola.shp",
+          "tif", "geojson"]
+
+
+@needs_data
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow,
+                                                                  HealthCheck.function_scoped_fixture])
+@given(which=st.sampled_from(_FILES), cut=st.floats(0.0, 1.0),
+       flips=st.lists(st.tuples(st.floats(0.0, 1.0), st.integers(0, 255)), max_size=6))
+def test_corrupted_dem_and_polygon_files_give_one_clean_error(tmp_path_factory, which, cut,
+                                                              flips):
+    """Truncated or bit-flipped DEMs (ASCII grid, GeoTIFF) and release files (shapefile,
+    GeoJSON): they read, or fail with one TerrainError line naming the file; never a
+    traceback of another kind."""
+    import json
+    import shutil
+
+    tmp = tmp_path_factory.mktemp("corrupt")
+    if which == "tif":
+        src = _tif(tmp / "dem.tif", tr.read_dem(DATA / _FILES[0]), "EPSG:31287")
+    elif which == "geojson":
+        src = tmp / "rel.geojson"
+        src.write_text(json.dumps({"type": "FeatureCollection", "features": [
+            {"type": "Feature", "properties": {"thickness": 1.0}, "geometry": {
+                "type": "Polygon", "coordinates": [[[2900, -4000], [2950, -4000],
+                                                    [2950, -3990], [2900, -4000]]]}}]}))
+    else:
+        src = tmp / Path(which).name
+        for f in (DATA / which).parent.glob(Path(which).stem + ".*"):
+            shutil.copy(f, tmp / f.name)
+    data = bytearray(src.read_bytes())
+    data = data[:max(0, int(len(data) * cut))] if cut < 0.98 else data
+    for pos, byte in flips:
+        if data:
+            data[min(int(pos * len(data)), len(data) - 1)] = byte
+    src.write_bytes(bytes(data))
+    try:
+        if src.suffix in (".asc", ".tif"):
+            tr.read_dem(src)
+        else:
+            tr.read_polygons(src)
+    except tr.TerrainError as e:
+        assert "\n" not in str(e) and src.name in str(e)

@@ -204,8 +204,13 @@ def _build_dem_case(sc: Scenario, base_dir: Path | None) -> Case:
         for k, r in enumerate(sc.release):
             if r.type != "polygon":
                 raise ScenarioError(f"release.{k}: on DEM terrain a release is a polygon")
-            polys = ([(np.asarray(r.coordinates_m, float), None)] if r.coordinates_m
-                     else tr.read_polygons(resolve_path(r.path, base_dir)))
+            if r.coordinates_m:
+                polys = [(np.asarray(r.coordinates_m, float), None)]
+            else:
+                where = resolve_path(r.path, base_dir)
+                polys = tr.read_polygons(where, f"release.{k}.path")
+                _check_crs(dem, tr.polygons_crs(where, f"release.{k}.path"), where,
+                           f"release.{k}.path")
             for poly, attr in polys:
                 thickness = r.thickness_m if r.thickness_m is not None else attr
                 if thickness is None or not thickness > 0:
@@ -256,6 +261,17 @@ def _build_dem_case(sc: Scenario, base_dir: Path | None) -> Case:
                 parameters=dict(scenario=resolved(sc, base_dir), obstacles=[],
                                 wall_layers=layers, dem=str(t.path),
                                 dem_cellsize_m=dem.cellsize))
+
+
+def _check_crs(dem, crs, path: Path, what: str) -> None:
+    """Both the DEM and the file name a CRS and they differ: an error (coordinates in two
+    systems would place the release anywhere). Where either is silent, they are taken to
+    agree (docs/scenarios.md)."""
+    from . import terrain as tr
+
+    if dem.crs and crs and not tr.same_crs(dem.crs, crs):
+        raise ScenarioError(f"{what}: {path.name} is in {tr.crs_name(crs)} but the DEM is in "
+                            f"{tr.crs_name(dem.crs)}; reproject one of them (e.g. in QGIS)")
 
 
 def _far_from(points, others, distance):

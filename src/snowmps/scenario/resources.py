@@ -58,7 +58,7 @@ def _release_volume(sc: Scenario, base_dir: Path | None) -> float:
     def layered(thickness):
         return max(1.0, np.floor(thickness / l0 + 0.5)) * l0
 
-    for r in sc.release:
+    for k, r in enumerate(sc.release):
         if r.type == "box":
             w = 1.0 if sc.dim == 2 else (r.width_m or t.width_m)
             total += r.length_m * w * layered(r.thickness_m)
@@ -67,7 +67,7 @@ def _release_volume(sc: Scenario, base_dir: Path | None) -> float:
                       * layered(r.thickness_m or 0))
         else:
             try:
-                polys = read_polygons(resolve_path(r.path, base_dir))
+                polys = read_polygons(resolve_path(r.path, base_dir), f"release.{k}.path")
             except TerrainError as e:
                 raise ScenarioError(str(e)) from None
             for poly, attr in polys:

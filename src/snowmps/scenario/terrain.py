@@ -10,6 +10,7 @@ walls are generated are an error.
 from __future__ import annotations
 
 from dataclasses import dataclass
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -36,16 +37,73 @@ class Dem:
         return self.x[0] - h, self.x[-1] + h, self.y[0] - h, self.y[-1] + h
 
 
+# what a damaged or foreign file makes the readers raise; each becomes one TerrainError
+_READ_ERRORS = (ValueError, OSError, IndexError, KeyError, TypeError, UnicodeDecodeError,
+                OverflowError, MemoryError)
+
+
 def read_dem(path: str | Path) -> Dem:
+    """A DEM from an ESRI ASCII grid (with an optional ``.prj`` beside it for its CRS) or a
+    GeoTIFF; a damaged file is a TerrainError naming it, never a traceback."""
+    import struct
+
+    import rasterio.errors
+
     path = Path(path)
     if not path.is_file():
         raise TerrainError(f"terrain.path: DEM file {path} not found")
-    if path.suffix.lower() == ".asc":
-        return _read_asc(path)
-    if path.suffix.lower() in (".tif", ".tiff"):
-        return _read_tif(path)
-    raise TerrainError(f"terrain.path: {path.name}: expected an ESRI ASCII grid (.asc) or a "
-                       "GeoTIFF (.tif)")
+    suffix = path.suffix.lower()
+    if suffix not in (".asc", ".tif", ".tiff"):
+        raise TerrainError(f"terrain.path: {path.name}: expected an ESRI ASCII grid (.asc) or "
+                           "a GeoTIFF (.tif)")
+    try:
+        dem = _read_asc(path) if suffix == ".asc" else _read_tif(path)
+    except TerrainError:
+        raise
+    except (*_READ_ERRORS, struct.error, rasterio.errors.RasterioError) as e:
+        raise TerrainError(f"terrain.path: {path.name}: not a readable "
+                           f"{'ESRI ASCII grid' if suffix == '.asc' else 'GeoTIFF'} "
+                           f"({type(e).__name__}: {str(e)[:120]})") from None
+    if not (np.isfinite(dem.cellsize) and dem.cellsize > 0):
+        raise TerrainError(f"terrain.path: {path.name}: cellsize must be positive")
+    if dem.crs is None and suffix == ".asc":
+        crs = sidecar_crs(path, "terrain.path")
+        if crs is not None:
+            dem = Dem(dem.z, dem.x, dem.y, dem.cellsize, crs)
+    return dem
+
+
+def sidecar_crs(path: Path, what: str) -> str | None:
+    """The CRS in the ``.prj`` beside ``path`` (WKT, as ESRI writes it), or None."""
+    from rasterio.crs import CRS
+    from rasterio.errors import CRSError
+
+    prj = Path(path).with_suffix(".prj")
+    if not prj.is_file():
+        return None
+    try:
+        return CRS.from_wkt(prj.read_text(errors="replace").strip()).to_wkt()
+    except CRSError as e:
+        raise TerrainError(f"{what}: {prj.name}: not a readable projection ({e})") from None
+
+
+def same_crs(a: str, b: str) -> bool:
+    """Whether two CRS descriptions (WKT or 'EPSG:n') name the same system: equal, or both
+    identified with the same EPSG code (an ESRI .prj and its EPSG twin compare unequal)."""
+    from rasterio.crs import CRS
+
+    ca, cb = CRS.from_user_input(a), CRS.from_user_input(b)
+    if ca == cb:
+        return True
+    ea, eb = ca.to_epsg(), cb.to_epsg()
+    return ea is not None and ea == eb
+
+
+def crs_name(crs: str) -> str:
+    from rasterio.crs import CRS
+
+    c = CRS.from_user_input(crs)
+    return f"EPSG:{c.to_epsg()}" if c.to_epsg() else (c.to_dict().get("proj") or "custom CRS")
 
 
 def _read_asc(path: Path) -> Dem:
@@ -59,7 +117,9 @@ def _read_asc(path: Path) -> Dem:
                 break
             header[line[0].lower()] = float(line[1])
         try:
-            data = np.loadtxt(f, dtype=float, ndmin=2)
+            with warnings.catch_warnings():  # an empty grid is our error, not a warning
+                warnings.simplefilter("ignore", UserWarning)
+                data = np.loadtxt(f, dtype=float, ndmin=2)
         except ValueError as e:
             raise TerrainError(f"terrain.path: {path.name}: unreadable grid values ({e})") from None
     for key in ("ncols", "nrows", "cellsize"):
@@ -104,6 +164,8 @@ class Surface:
     def __init__(self, dem: Dem):
         from scipy.interpolate import RegularGridInterpolator
 
+        if dem.z.shape[0] < 2 or dem.z.shape[1] < 2:
+            raise TerrainError("terrain.path: a DEM needs at least 2 x 2 cells")
         self.dem = dem
         self._f = RegularGridInterpolator((dem.y, dem.x), dem.z, bounds_error=False,
                                           fill_value=np.nan)
@@ -163,24 +225,67 @@ def layer_on_surface(surface: Surface, x, y, spacing, thickness, what):
     return np.vstack([s + (k + 0.5) * spacing * n for k in range(n_layers)])
 
 
-def read_polygons(path: str | Path):
+def read_polygons(path: str | Path, what: str = "release.path"):
     """Polygons (list of (m, 2) arrays) and their ``thickness`` attribute (or None) from a
-    shapefile or a GeoJSON file."""
+    shapefile or a GeoJSON file. A damaged file, a shape that is no polygon, fewer than three
+    corners or non-finite coordinates are a TerrainError naming ``what`` and the file."""
+    import struct
+
+    import shapefile
+
     path = Path(path)
     if not path.is_file():
-        raise TerrainError(f"release.path: {path} not found")
+        raise TerrainError(f"{what}: {path} not found")
+    try:
+        polys = _read_polygons(path, what)
+    except TerrainError:
+        raise
+    except (*_READ_ERRORS, struct.error, shapefile.ShapefileException) as e:
+        raise TerrainError(f"{what}: {path.name}: not a readable polygon file "
+                           f"({type(e).__name__}: {str(e)[:120]})") from None
+    for poly, t in polys:
+        if len(poly) < 3 or not np.isfinite(poly).all():
+            raise TerrainError(f"{what}: {path.name}: a polygon needs at least 3 corners with "
+                               "finite coordinates")
+        if t is not None and not isinstance(t, (int, float)):
+            raise TerrainError(f"{what}: {path.name}: the 'thickness' attribute must be a "
+                               f"number, not {t!r}")
+    return polys
+
+
+def polygons_crs(path: str | Path, what: str = "release.path") -> str | None:
+    """The CRS of a polygon file: a shapefile's ``.prj``; a GeoJSON's (pre-RFC 7946) ``crs``
+    member. None when the file does not say."""
+    path = Path(path)
+    if path.suffix.lower() == ".shp":
+        return sidecar_crs(path, what)
+    try:
+        import json
+
+        name = (json.loads(path.read_text()).get("crs") or {}).get("properties", {}).get("name")
+    except (ValueError, OSError, AttributeError):
+        return None
+    if not name:
+        return None
+    from rasterio.crs import CRS
+    from rasterio.errors import CRSError
+
+    try:
+        return CRS.from_user_input(name).to_wkt()
+    except CRSError:
+        raise TerrainError(f"{what}: {path.name}: unknown crs {name!r}") from None
+
+
+def _read_polygons(path: Path, what: str):
     if path.suffix.lower() == ".shp":
         import shapefile
 
-        try:
-            r = shapefile.Reader(str(path))
-        except shapefile.ShapefileException as e:
-            raise TerrainError(f"release.path: {path.name}: {e}") from None
+        r = shapefile.Reader(str(path))
         names = [f[0] for f in r.fields[1:]]
         out = []
         for shape, rec in zip(r.shapes(), r.records()):
             if shape.shapeType not in (5, 15, 25):
-                raise TerrainError(f"release.path: {path.name}: shapes must be polygons")
+                raise TerrainError(f"{what}: {path.name}: shapes must be polygons")
             pts = np.asarray(shape.points, float)[:, :2]
             parts = list(shape.parts) + [len(pts)]
             t = rec[names.index("thickness")] if "thickness" in names else None
@@ -200,9 +305,9 @@ def read_polygons(path: str | Path):
                      else [])
             out += [(np.asarray(r, float)[:, :2], t) for r in rings]
         if not out:
-            raise TerrainError(f"release.path: {path.name}: no polygons")
+            raise TerrainError(f"{what}: {path.name}: no polygons")
         return out
-    raise TerrainError(f"release.path: {path.name}: expected a shapefile (.shp) or GeoJSON")
+    raise TerrainError(f"{what}: {path.name}: expected a shapefile (.shp) or GeoJSON")
 
 
 def inside(polygon, x, y):
