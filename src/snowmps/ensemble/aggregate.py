@@ -1,0 +1,218 @@
+"""Ensemble results: the members table and exceedance-probability rasters.
+
+* ``members.csv``: one row per member: its parameters, status (finished, skipped = finished
+  in an earlier run, failed) and error, and its outputs: runout (the largest front position
+  reached, m), maximum speed over the run (m/s), deposit volume (m3, from the deposit raster),
+  snow mass retained upstream of the first obstacle at the end (kg), peak pressure force per
+  obstacle (N); per metre of width in 2D.
+* ``exceedance/FIELD_gt_THRESHOLD.asc`` (and ``.tif`` where the members have GeoTIFFs): for
+  the peak flow depth (pft), peak speed (pfv) and peak pressure (ppr), the fraction of the
+  finished members whose peak value in the cell is greater than the threshold; on the
+  members' raster grid, with its georeferencing. Members on different grids (a varied
+  particle spacing changes the chute's 2 l0 cells) are sampled onto the finest grid over the
+  union of their extents: each cell takes the value of the member's cell containing its
+  centre, 0 outside the member's grid.
+* figures (``figures/``): exceedance maps and the sensitivity of the outputs to each varied
+  parameter (``plots.py``).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+
+from ..output.atomic import atomic_path, write_text
+from ..output.rasters import Grid, write_asc, write_tif
+from ..state import Kind
+
+FIELDS = {"pft": ("pft_m", "peak flow depth", "m"), "pfv": ("pfv_m_s", "peak speed", "m/s"),
+          "ppr": ("ppr_pa", "peak pressure", "Pa")}
+OUTPUTS = {"runout_m": "runout (m)", "max_speed_m_s": "maximum speed (m/s)",
+           "deposit_volume_m3": "deposit volume (m³)",
+           "retained_mass_kg": "mass retained upstream of the obstacles (kg)"}
+
+
+def read_raster(path: Path) -> tuple[Grid, np.ndarray]:
+    """An ESRI ASCII raster written by a run: its grid (CRS from the GeoTIFF beside it, if
+    any) and values with row 0 at the lowest y."""
+    from ..scenario.terrain import read_dem
+
+    d = read_dem(path)
+    crs = None
+    tif = path.with_suffix(".tif")
+    if tif.is_file():
+        import rasterio
+
+        with rasterio.open(tif) as src:
+            crs = src.crs.to_string() if src.crs else None
+    h = 0.5 * d.cellsize
+    return Grid(float(d.x[0] - h), float(d.y[0] - h), d.cellsize, len(d.x), len(d.y), crs), d.z
+
+
+def _same(a: Grid, b: Grid) -> bool:
+    return (a.nx, a.ny, a.crs) == (b.nx, b.ny, b.crs) and np.allclose(
+        [a.x0, a.y0, a.cellsize], [b.x0, b.y0, b.cellsize], rtol=0, atol=1e-9 * b.cellsize)
+
+
+def common_grid(grids: list[Grid]) -> Grid:
+    """The members' grid if they share one, else the finest cells over all their extents."""
+    if all(_same(g, grids[0]) for g in grids):
+        return grids[0]
+    crs = {g.crs for g in grids}
+    if len(crs) > 1:
+        raise ValueError(f"members' rasters have different CRS: {sorted(map(str, crs))}")
+    cs = min(g.cellsize for g in grids)
+    x0, y0 = min(g.x0 for g in grids), min(g.y0 for g in grids)
+    x1 = max(g.x0 + g.nx * g.cellsize for g in grids)
+    y1 = max(g.y0 + g.ny * g.cellsize for g in grids)
+    # a one-row grid is a 2D run's profile: keep one row
+    ny = 1 if all(g.ny == 1 for g in grids) else int(np.ceil((y1 - y0) / cs - 1e-9))
+    return Grid(x0, y0, cs, int(np.ceil((x1 - x0) / cs - 1e-9)), ny, crs.pop())
+
+
+def resample(grid: Grid, values: np.ndarray, target: Grid) -> np.ndarray:
+    """``values`` on ``target``: each target cell takes the source cell containing its centre
+    (0 outside the source grid)."""
+    if _same(grid, target):
+        return values
+    xc, yc = target.centres()
+    if grid.ny == 1 and target.ny == 1:
+        yc = np.full_like(yc, grid.y0 + 0.5 * grid.cellsize)  # profiles: rows need not align
+    cell, ok = grid.index(xc.ravel(), yc.ravel())
+    out = np.zeros(target.nx * target.ny)
+    out[ok] = values.ravel()[cell[ok]]
+    return out.reshape(target.ny, target.nx)
+
+
+def exceedance(stack: np.ndarray, threshold: float) -> np.ndarray:
+    """Fraction of the members (axis 0) whose value exceeds ``threshold``, per cell."""
+    return (stack > threshold).mean(axis=0)
+
+
+def _obstacle_front(obstacle: dict) -> float:
+    """Horizontal x of an obstacle's upstream face."""
+    if obstacle["type"] == "stakes":
+        return obstacle["position_x_m"] - 0.5 * obstacle["diameter_m"]
+    if obstacle["type"] == "board":
+        return obstacle["position_x_m"]
+    return obstacle["lo_m"][0]
+
+
+def member_outputs(folder: Path) -> dict:
+    """The members-table outputs of a finished member folder."""
+    from ..output.timeseries import read_timeseries
+    from ..scenario.load import load_scenario
+
+    summary = json.loads((folder / "summary.json").read_text())
+    ts = read_timeseries(folder / "timeseries.csv")
+    front = ts["front_m"][np.isfinite(ts["front_m"])]
+    out = dict(runout_m=float(front.max()) if len(front) else float("nan"),
+               max_speed_m_s=float(ts["max_speed_m_s"].max()),
+               deposit_volume_m3=(summary.get("rasters") or {}).get("deposit_volume_m3",
+                                                                     float("nan")),
+               retained_mass_kg=float("nan"), steps=summary["steps"])
+    obstacles = load_scenario(folder / "scenario.toml").model_dump(mode="json")["obstacles"]
+    if obstacles:
+        s = np.load(folder / "final_state.npz")
+        snow = (s["kind"] == Kind.MOVING) | ((s["kind"] == Kind.ERODIBLE) & s["mobilised"])
+        x = min(_obstacle_front(o) for o in obstacles)
+        out["retained_mass_kg"] = float((snow & (s["position"][:, 0] < x)).sum()
+                                        * summary["mass_balance"]["particle_mass_kg"])
+        forces = folder / "obstacle_forces.csv"
+        peak = {o["name"]: 0.0 for o in obstacles}
+        if forces.is_file():
+            for row in csv.DictReader(open(forces)):
+                peak[row["obstacle"]] = max(peak[row["obstacle"]], float(row["F_N"]))
+        out.update({f"peak_force_N.{k}": v for k, v in peak.items()})
+    return out
+
+
+def _fmt(v) -> str:
+    if isinstance(v, float):
+        return "" if np.isnan(v) else f"{v:.8g}"
+    return str(v)
+
+
+def members_table(rec: dict) -> tuple[list[str], list[dict]]:
+    """Header and rows of members.csv (outputs only for finished members)."""
+    rows, outputs = [], []
+    for m in rec["members"]:
+        row = dict(member=m["index"], id=m["id"], status=m["status"])
+        row.update({p: m["parameters"].get(p, "") for p in rec["parameters"]})
+        if m["status"] in ("finished", "skipped"):
+            values = member_outputs(Path(m["folder"]))
+            row.update(values)
+            outputs += [k for k in values if k not in outputs]
+        row.update(threads=m.get("threads", ""), wall_seconds=m.get("wall_seconds", ""),
+                   error=m.get("error", ""))
+        rows.append(row)
+    head = (["member", "id", "status"] + rec["parameters"]
+            + [k for k in OUTPUTS if k in outputs]
+            + sorted(k for k in outputs if k not in OUTPUTS)
+            + ["threads", "wall_seconds", "error"])
+    return head, rows
+
+
+def _write_csv(path: Path, head: list[str], rows: list[dict]) -> None:
+    with atomic_path(path) as tmp:
+        with open(tmp, "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(head)
+            w.writerows([[_fmt(r.get(k, "")) for k in head] for r in rows])
+
+
+def _threshold_name(t: float) -> str:
+    return f"{t:g}".replace("+", "")
+
+
+def exceedance_rasters(rec: dict, out: Path) -> list[dict]:
+    """Write the exceedance rasters of the finished members; returns one entry per raster."""
+    finished = [m for m in rec["members"] if m["status"] in ("finished", "skipped")]
+    written = []
+    for field, (key, _, _) in FIELDS.items():
+        thresholds = rec["thresholds"][key]
+        paths = [next(iter(sorted((Path(m["folder"]) / "rasters").glob(f"*_{field}.asc"))),
+                      None) for m in finished]
+        paths = [p for p in paths if p is not None]
+        if not paths or not thresholds:
+            continue
+        rasters = [read_raster(p) for p in paths]
+        grid = common_grid([g for g, _ in rasters])
+        stack = np.stack([resample(g, v, grid) for g, v in rasters])
+        tif = all(p.with_suffix(".tif").is_file() for p in paths)
+        for t in thresholds:
+            prob = exceedance(stack, t)
+            # not with_suffix: the threshold's decimal point would be taken for one
+            asc = out / "exceedance" / f"{field}_gt_{_threshold_name(t)}.asc"
+            tif_path = asc.parent / (asc.name[:-4] + ".tif")
+            write_asc(asc, grid, prob)
+            if tif:
+                write_tif(tif_path, grid, prob)
+            written.append(dict(field=field, threshold=t, members=len(paths), asc=str(asc),
+                                tif=str(tif_path) if tif else None,
+                                cells_p_gt_0=int((prob > 0).sum()),
+                                cells_p_eq_1=int((prob == 1).sum()),
+                                grid=dict(vars(grid))))
+    return written
+
+
+def aggregate(out: str | Path, figures: bool = True) -> dict:
+    """Members table, exceedance rasters and figures of the ensemble folder ``out``; the
+    result is stored in ``ensemble.json`` under "aggregate" and returned."""
+    out = Path(out)
+    rec = json.loads((out / "ensemble.json").read_text())
+    head, rows = members_table(rec)
+    _write_csv(out / "members.csv", head, rows)
+    rasters = exceedance_rasters(rec, out)
+    figs = []
+    if figures:
+        from . import plots
+
+        figs = plots.all_figures(out, rec, head, rows, rasters)
+    rec["aggregate"] = dict(members_csv=str(out / "members.csv"), exceedance=rasters,
+                            figures=[str(f) for f in figs])
+    write_text(out / "ensemble.json", json.dumps(rec, indent=2, default=float))
+    return rec["aggregate"]

@@ -1,0 +1,64 @@
+"""``snowmps report ENSEMBLE_FOLDER``: the ensemble's state and results as text."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+MAX_ROWS = 40  # the rest is in members.csv
+_SHOWN = ("runout_m", "max_speed_m_s", "deposit_volume_m3", "retained_mass_kg")
+
+
+def _table(head: list[str], rows: list[list[str]]) -> list[str]:
+    widths = [max(len(h), *(len(r[k]) for r in rows)) for k, h in enumerate(head)]
+    lines = ["  ".join(h.rjust(w) for h, w in zip(head, widths))]
+    lines += ["  ".join(c.rjust(w) for c, w in zip(r, widths)) for r in rows]
+    return lines
+
+
+def _short(text: str) -> str:
+    try:
+        return f"{float(text):.4g}"
+    except ValueError:
+        return text
+
+
+def report(out: str | Path) -> str:
+    out = Path(out)
+    rec = json.loads((out / "ensemble.json").read_text())
+    agg = rec.get("aggregate") or {}
+    c = rec["counts"]
+    sh = rec["shape"]
+    lines = [f"ensemble {rec['name']}: {len(rec['members'])} members "
+             f"({sh['releases']} release options x {sh['factorial']} factorial x "
+             f"{sh['samples']} samples), base {rec['base']}",
+             f"  {c['finished'] + c['skipped']} finished ({c['skipped']} complete from an "
+             f"earlier run, skipped), {c['failed']} failed, {c['pending']} not run"
+             + ("" if rec["status"] == "finished" else f"; status: {rec['status']}")]
+    table = out / "members.csv"
+    if table.is_file():
+        rows = list(csv.DictReader(open(table)))
+        head = ["member", "status"] + rec["parameters"] + [
+            k for k in rows[0] if k in _SHOWN or k.startswith("peak_force_N.")] if rows else []
+        lines.append(f"members table: {table}")
+        lines += ["  " + ln for ln in _table(head, [[_short(r[k]) for k in head]
+                                                    for r in rows[:MAX_ROWS]])]
+        if len(rows) > MAX_ROWS:
+            lines.append(f"  ... {len(rows) - MAX_ROWS} more in {table}")
+    failed = [m for m in rec["members"] if m["status"] == "failed"]
+    if failed:
+        lines.append("failed members (run again to retry them):")
+        lines += [f"  member {m['index']} ({m['id']}): {m['error']}" for m in failed]
+    if agg.get("exceedance"):
+        n = agg["exceedance"][0]["members"]
+        lines.append(f"exceedance probability (fraction of {n} finished members), "
+                     f"{out / 'exceedance'}:")
+        for e in agg["exceedance"]:
+            files = Path(e["asc"]).name + (" (+ .tif)" if e["tif"] else "")
+            lines.append(f"  {e['field']} > {e['threshold']:g}: {files}: "
+                         f"{e['cells_p_gt_0']} cells with P > 0, {e['cells_p_eq_1']} with "
+                         f"P = 1")
+    if agg.get("figures"):
+        lines.append("figures: " + ", ".join(agg["figures"]))
+    return "\n".join(lines)
