@@ -79,7 +79,8 @@ def _parser() -> argparse.ArgumentParser:
     sub.add_parser("cases", help="list the built-in scenarios and cases")
 
     c = sub.add_parser("check", help="validate a scenario without running it, print a summary")
-    c.add_argument("scenario", help="scenario file (.toml) or built-in scenario")
+    c.add_argument("scenario", help="scenario file (.toml), built-in scenario, or ensemble "
+                                    "file (a .toml with an [ensemble] table)")
     c.add_argument("--spacing", type=_positive("--spacing"), help="override spacing_m (m)")
 
     sc = sub.add_parser("schema", help="print the scenario JSON schema")
@@ -105,6 +106,9 @@ def _parser() -> argparse.ArgumentParser:
                     default=None, help="k (Pa s^2; default: continuous stress at the switch)")
     pl.add_argument("--out", type=Path, default=Path("rheology.png"),
                     help="PNG to write (a CSV of the curves goes beside it)")
+    from .ensemble.cli import add_parsers
+
+    add_parsers(sub)  # ensemble, report
     return p
 
 
@@ -222,7 +226,13 @@ def _cases(_args) -> int:
 def _check(args) -> int:
     import json
 
+    from .ensemble.expand import is_ensemble_file
     from .scenario.build import summary
+
+    if is_ensemble_file(args.scenario):
+        from .ensemble.cli import check
+
+        return check(args)
 
     case = _scenario_case(args.scenario, args.spacing)
     s = summary(case)
@@ -288,6 +298,9 @@ def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     handlers = {"run": _run, "validate": _validate, "cases": _cases, "plot": _plot,
                 "check": _check, "schema": _schema, "resume": _resume}
+    from .ensemble import cli as ensemble_cli
+
+    handlers.update(ensemble=ensemble_cli.ensemble, report=ensemble_cli.report_command)
     try:
         return handlers[args.command](args)
     except (UsageError, ValueError) as e:

@@ -1,0 +1,116 @@
+"""The ensemble commands: ``snowmps ensemble FILE``, ``snowmps report FOLDER`` and the
+ensemble branch of ``snowmps check``. Kept out of snowmps/cli.py, which only registers them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+
+def _count(name):
+    def parse(text):
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be a whole number, got "
+                                             f"{text!r}") from None
+        if value < 1:
+            raise argparse.ArgumentTypeError(f"{name} must be >= 1, got {text}")
+        return value
+    return parse
+
+
+def add_parsers(sub) -> None:
+    e = sub.add_parser("ensemble", help="run an ensemble file's members as Dask tasks, then "
+                                        "write its table, exceedance maps and figures")
+    e.add_argument("file", help="ensemble file (.toml with an [ensemble] table) or built-in "
+                                "ensemble (src/snowmps/ensembles)")
+    e.add_argument("--out", type=Path, help="output folder (default runs/ensembles/NAME)")
+    e.add_argument("--scheduler", help="address of a running Dask scheduler "
+                                       "(e.g. tcp://host:8786); default: a local cluster")
+    e.add_argument("--workers", type=_count("--workers"),
+                   help="worker processes of the local cluster (default: one per core, "
+                        "at most one per member)")
+    e.add_argument("--threads", type=_count("--threads"),
+                   help="numba threads per member (default: cores // worker processes)")
+    e.add_argument("--quiet", action="store_true", help="no progress lines")
+    r = sub.add_parser("report", help="summarise an ensemble folder: members, failures, "
+                                      "exceedance maps, figures")
+    r.add_argument("folder", type=Path, help="folder written by snowmps ensemble")
+
+
+def ensemble(args) -> int:
+    from ..cli import UsageError, _check_writable
+    from .aggregate import aggregate
+    from .expand import expand
+    from .report import report
+    from .run import run_ensemble
+
+    if args.scheduler and args.workers:
+        raise UsageError("--workers sizes the local cluster; with --scheduler the "
+                         "cluster's own workers run the members")
+    plan = expand(args.file)
+    out = args.out or Path("runs") / "ensembles" / plan.spec.name
+    _check_writable(out)
+    try:
+        rec = run_ensemble(plan, out, scheduler=args.scheduler, workers=args.workers,
+                           threads=args.threads, log=(lambda line: None) if args.quiet
+                           else None)
+    except ConnectionError as e:
+        raise UsageError(str(e)) from None
+    aggregate(out)
+    print(report(out))
+    return 3 if rec["counts"]["failed"] else 0
+
+
+def report_command(args) -> int:
+    from ..cli import UsageError
+    from .aggregate import aggregate
+    from .report import report
+
+    folder = args.folder
+    if not (folder / "ensemble.json").is_file():
+        raise UsageError(f"{folder} is not an ensemble folder (no ensemble.json); "
+                         "snowmps ensemble FILE --out FOLDER writes one")
+    rec = json.loads((folder / "ensemble.json").read_text())
+    if "aggregate" not in rec or not (folder / "members.csv").is_file():
+        aggregate(folder)  # an interrupted run: aggregate what is there
+    print(report(folder))
+    return 0
+
+
+def check(args) -> int:
+    """``snowmps check ENSEMBLE_FILE``: validate every member, print count and cost."""
+    from ..cli import UsageError
+    from .cost import PARTICLE_STEPS_PER_SECOND, estimate
+    from .expand import expand
+
+    if args.spacing is not None:
+        raise UsageError("--spacing applies to scenario files; in an ensemble file set "
+                         "spacing_m in [ensemble.set] or vary it")
+    plan = expand(args.scenario)
+    rows = estimate(plan)
+    sh = plan.shape
+    total = sum(r["particle_steps"] for r in rows)
+    print(f"{args.scenario}: valid ensemble {plan.spec.name!r}: {len(rows)} members "
+          f"({sh['releases']} release options x {sh['factorial']} factorial x "
+          f"{sh['samples']} samples) of base {plan.base_path}")
+    for r, m in list(zip(rows, plan.members))[:20]:
+        print(f"  member {r['member']:3d} {r['id']}  {r['particles']:>9,} particles  "
+              f"~{r['steps']:,} steps  {m.label()}")
+    if len(rows) > 20:
+        print(f"  ... {len(rows) - 20} more members")
+    hours = total / PARTICLE_STEPS_PER_SECOND / 3600
+    largest = max(rows, key=lambda r: r["particles"])
+    print(f"estimated cost: {total:.3g} particle-steps (steps: an upper bound, free-fall "
+          f"speeds), about {hours:.3g} h of member run time at "
+          f"{PARTICLE_STEPS_PER_SECOND:.0e} particle-steps/s (divided among the workers); "
+          f"largest member {largest['particles']:,} particles, estimated memory "
+          f"{largest['memory_MiB']:,} MiB")
+    print(json.dumps(dict(name=plan.spec.name, members=len(rows), shape=sh,
+                          particle_steps=total, estimated_member_hours=hours, per_member=rows)))
+    sys.stdout.flush()
+    return 0
