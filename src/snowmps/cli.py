@@ -85,12 +85,14 @@ def _parser() -> argparse.ArgumentParser:
     cp.add_argument("--out", type=Path, default=Path("compare"),
                     help="folder for compare_propagation.png/.csv (default ./compare)")
 
-    rp = sub.add_parser("report", help="write RUN/report.html: summary, numbers, mass "
-                                       "balance, forces and figures on one page")
-    rp.add_argument("run", type=Path, help="run folder")
+    rp = sub.add_parser("report", help="write RUN/report.html (summary, numbers, mass "
+                                       "balance, forces, figures); on an ensemble folder: "
+                                       "members, failures, exceedance maps")
+    rp.add_argument("folder", type=Path, help="run folder or ensemble folder")
 
     c = sub.add_parser("check", help="validate a scenario without running it, print a summary")
-    c.add_argument("scenario", help="scenario file (.toml) or built-in scenario")
+    c.add_argument("scenario", help="scenario file (.toml), built-in scenario, or ensemble "
+                                    "file (a .toml with an [ensemble] table)")
     c.add_argument("--spacing", type=_positive("--spacing"), help="override spacing_m (m)")
 
     sc = sub.add_parser("schema", help="print the scenario JSON schema")
@@ -120,6 +122,9 @@ def _parser() -> argparse.ArgumentParser:
                     default=None, help="k (Pa s^2; default: continuous stress at the switch)")
     pl.add_argument("--out", type=Path, default=Path("rheology.png"),
                     help="PNG to write (a CSV of the curves goes beside it)")
+    from .ensemble.cli import add_parsers
+
+    add_parsers(sub)  # ensemble, report
     return p
 
 
@@ -240,7 +245,13 @@ def _cases(_args) -> int:
 def _check(args) -> int:
     import json
 
+    from .ensemble.expand import is_ensemble_file
     from .scenario.build import summary
+
+    if is_ensemble_file(args.scenario):
+        from .ensemble.cli import check
+
+        return check(args)
 
     case = _scenario_case(args.scenario, args.spacing)
     s = summary(case)
@@ -322,7 +333,11 @@ def _compare(args) -> int:
 def _report(args) -> int:
     from .output.report import write_report
 
-    run = _run_folder(args.run)
+    if (args.folder / "ensemble.json").is_file():
+        from .ensemble.cli import report_command
+
+        return report_command(args)
+    run = _run_folder(args.folder)
     _check_writable(run)
     print(f"wrote {write_report(run)}", file=sys.stderr)
     return 0
@@ -345,6 +360,9 @@ def main(argv: list[str] | None = None) -> int:
     handlers = {"run": _run, "validate": _validate, "cases": _cases, "plot": _plot,
                 "check": _check, "schema": _schema, "resume": _resume, "compare": _compare,
                 "report": _report}
+    from .ensemble import cli as ensemble_cli
+
+    handlers.update(ensemble=ensemble_cli.ensemble)
     try:
         return handlers[args.command](args)
     except (UsageError, ValueError) as e:
