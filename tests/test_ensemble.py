@@ -20,7 +20,7 @@ from snowmps.cli import main
 from snowmps.ensemble.aggregate import common_grid, exceedance_rasters, read_raster, resample
 from snowmps.ensemble.expand import expand, member_id
 from snowmps.ensemble.run import cores
-from snowmps.ensemble.tomlfile import dumps
+from snowmps.output.record import scenario_toml as dumps
 from snowmps.output.rasters import Grid, write_asc, write_tif
 from snowmps.scenario import ScenarioError, load_scenario
 
@@ -86,8 +86,9 @@ def test_bad_ensembles_exit_2_with_one_line(tmp_path, capsys):
     assert main(["check", str(failing)]) == 2  # check builds every member
     assert "member 0" in capsys.readouterr().err
     assert main(["ensemble", str(bad), "--out", str(tmp_path / "o")]) == 2
-    assert main(["report", str(tmp_path)]) == 2
-    assert "not an ensemble folder" in capsys.readouterr().err
+    capsys.readouterr()
+    assert main(["report", str(tmp_path)]) == 2  # neither a run nor an ensemble folder
+    assert "not a run folder" in capsys.readouterr().err
 
 
 def test_check_prints_members_and_cost(capsys):

@@ -337,6 +337,10 @@ def _report(args) -> int:
         from .ensemble.cli import report_command
 
         return report_command(args)
+    if not (args.folder / "summary.json").is_file():
+        raise UsageError(f"{args.folder} is not a run folder (no summary.json) nor an ensemble "
+                         "folder (no ensemble.json); give a folder written by snowmps run or "
+                         "snowmps ensemble")
     run = _run_folder(args.folder)
     _check_writable(run)
     print(f"wrote {write_report(run)}", file=sys.stderr)

@@ -3,8 +3,9 @@
 * ``members.csv``: one row per member: its parameters, status (finished, skipped = finished
   in an earlier run, failed) and error, and its outputs: runout (the largest front position
   reached, m), maximum speed over the run (m/s), deposit volume (m3, from the deposit raster),
-  snow mass retained upstream of the first obstacle at the end (kg), peak pressure force per
-  obstacle (N); per metre of width in 2D.
+  snow mass retained upstream of the first obstacle at the end (kg, between the foot of the
+  slope and its upstream face), peak pressure force per obstacle (N); per metre of width in
+  2D; all from the member's summary.json.
 * ``exceedance/FIELD_gt_THRESHOLD.asc`` (and ``.tif`` where the members have GeoTIFFs): for
   the peak flow depth (pft), peak speed (pfv) and peak pressure (ppr), the fraction of the
   finished members whose peak value in the cell is greater than the threshold; on the
@@ -26,7 +27,6 @@ import numpy as np
 
 from ..output.atomic import atomic_path, write_text
 from ..output.rasters import Grid, write_asc, write_tif
-from ..state import Kind
 
 FIELDS = {"pft": ("pft_m", "peak flow depth", "m"), "pfv": ("pfv_m_s", "peak speed", "m/s"),
           "ppr": ("ppr_pa", "peak pressure", "Pa")}
@@ -92,41 +92,23 @@ def exceedance(stack: np.ndarray, threshold: float) -> np.ndarray:
     return (stack > threshold).mean(axis=0)
 
 
-def _obstacle_front(obstacle: dict) -> float:
-    """Horizontal x of an obstacle's upstream face."""
-    if obstacle["type"] == "stakes":
-        return obstacle["position_x_m"] - 0.5 * obstacle["diameter_m"]
-    if obstacle["type"] == "board":
-        return obstacle["position_x_m"]
-    return obstacle["lo_m"][0]
-
-
 def member_outputs(folder: Path) -> dict:
-    """The members-table outputs of a finished member folder."""
-    from ..output.timeseries import read_timeseries
-    from ..scenario.load import load_scenario
-
+    """The members-table outputs of a finished member folder, from its summary.json: runout
+    and peak speed of the run, deposit volume, and per obstacle the peak force and the snow
+    retained upstream of it (``retained_mass_kg``: that of the most upstream obstacle;
+    Simulation.obstacle_results, docs/results.md)."""
     summary = json.loads((folder / "summary.json").read_text())
-    ts = read_timeseries(folder / "timeseries.csv")
-    front = ts["front_m"][np.isfinite(ts["front_m"])]
-    out = dict(runout_m=float(front.max()) if len(front) else float("nan"),
-               max_speed_m_s=float(ts["max_speed_m_s"].max()),
+    results = summary.get("results") or {}
+    obstacles = summary.get("obstacles") or {}
+    out = dict(runout_m=results.get("runout_m", float("nan")),
+               max_speed_m_s=results.get("peak_speed_m_s", float("nan")),
                deposit_volume_m3=(summary.get("rasters") or {}).get("deposit_volume_m3",
                                                                      float("nan")),
                retained_mass_kg=float("nan"), steps=summary["steps"])
-    obstacles = load_scenario(folder / "scenario.toml").model_dump(mode="json")["obstacles"]
     if obstacles:
-        s = np.load(folder / "final_state.npz")
-        snow = (s["kind"] == Kind.MOVING) | ((s["kind"] == Kind.ERODIBLE) & s["mobilised"])
-        x = min(_obstacle_front(o) for o in obstacles)
-        out["retained_mass_kg"] = float((snow & (s["position"][:, 0] < x)).sum()
-                                        * summary["mass_balance"]["particle_mass_kg"])
-        forces = folder / "obstacle_forces.csv"
-        peak = {o["name"]: 0.0 for o in obstacles}
-        if forces.is_file():
-            for row in csv.DictReader(open(forces)):
-                peak[row["obstacle"]] = max(peak[row["obstacle"]], float(row["F_N"]))
-        out.update({f"peak_force_N.{k}": v for k, v in peak.items()})
+        first = min(obstacles.values(), key=lambda o: o.get("face_m", np.inf))
+        out["retained_mass_kg"] = first["retained_mass_kg"]
+        out.update({f"peak_force_N.{k}": o["peak_force_N"] for k, o in obstacles.items()})
     return out
 
 

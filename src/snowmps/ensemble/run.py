@@ -30,7 +30,7 @@ import uuid
 from pathlib import Path
 
 from ..output.atomic import write_text
-from . import tomlfile
+from ..output.record import scenario_toml
 from .expand import Member, Plan
 
 _ONE_AT_A_TIME = threading.Lock()
@@ -122,7 +122,7 @@ def prepare_member(member: Member, folder: Path, plan: Plan) -> None:
     if folder.exists():
         shutil.rmtree(folder)  # an incomplete earlier attempt: nothing of it is kept
     folder.mkdir(parents=True)
-    write_text(folder / "scenario.toml", tomlfile.dumps(
+    write_text(folder / "scenario.toml", scenario_toml(
         member.scenario_data(), header=f"member {member.index} of ensemble {plan.spec.name} "
         f"({plan.source.resolve()}): {member.label()}\nrun alone, bit for bit with the numba "
         f"threads of member.json: NUMBA_NUM_THREADS=N snowmps run {folder}/scenario.toml"))
@@ -135,7 +135,7 @@ def _record(plan: Plan, out: Path, members: list[dict], cluster: dict, status: s
     import dask
     import distributed
 
-    from ..simulation import _versions
+    from ..output.record import versions
 
     counts = {k: sum(m["status"] == k for m in members)
               for k in ("finished", "skipped", "failed", "pending")}
@@ -143,7 +143,7 @@ def _record(plan: Plan, out: Path, members: list[dict], cluster: dict, status: s
                file=str(plan.source.resolve()), base=str(plan.base_path.resolve()),
                status=status, parameters=plan.parameters, shape=plan.shape,
                thresholds=plan.spec.thresholds.model_dump(), cluster=cluster, counts=counts,
-               members=members, versions=dict(_versions(), dask=dask.__version__,
+               members=members, versions=dict(versions(), dask=dask.__version__,
                                                        distributed=distributed.__version__))
     write_text(out / "ensemble.json", json.dumps(rec, indent=2, default=float))
     return rec

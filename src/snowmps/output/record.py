@@ -51,7 +51,6 @@ def _without_none(value):
 
 def write_record(out_dir: Path, case, model, command: list[str]) -> None:
     import numba
-    import tomli_w
 
     record = {
         "started_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
@@ -68,7 +67,16 @@ def write_record(out_dir: Path, case, model, command: list[str]) -> None:
     write_text(out_dir / "run.json", json.dumps(record, indent=2, default=str))
     scenario = case.parameters.get("scenario")
     if scenario is not None:
-        text = ("# the resolved scenario of this run (defaults filled in, paths absolute): "
-                "snowmps run this file to repeat it\n"
-                + tomli_w.dumps(_without_none(scenario)))
-        write_text(out_dir / "scenario.toml", text)
+        write_text(out_dir / "scenario.toml", scenario_toml(
+            scenario, "the resolved scenario of this run (defaults filled in, paths "
+                      "absolute): snowmps run this file to repeat it"))
+
+
+def scenario_toml(data: dict, header: str = "") -> str:
+    """A scenario (plain data) as TOML text, ``header`` as comment lines. tomli-w writes
+    floats with repr, the shortest text that reads back to the same double, so the file
+    gives the scenario's values bit for bit."""
+    import tomli_w
+
+    comments = "".join(f"# {line}\n" for line in header.splitlines())
+    return comments + tomli_w.dumps(_without_none(data))
