@@ -46,5 +46,8 @@ def test_runs_with_obstacles_write_forces(tmp_path):
     assert rows and {r["obstacle"] for r in rows} == {"stakes"}
     assert (out / "figures" / "obstacle_forces.png").stat().st_size > 5_000
     assert (out / "figures" / "deposit.png").stat().st_size > 5_000
+    before = (out / "figures" / "deposit.png").stat().st_size
+    assert main(["plot", str(out), "deposit", "--times", "0.01", "0.02"]) == 0
+    assert (out / "figures" / "deposit.png").stat().st_size > 1.3 * before  # two more panels
     for suffix in ("pft", "pfv", "ppr", "deposit"):
         assert (out / "rasters" / f"lab-stakes-0.04_{suffix}.asc").is_file()

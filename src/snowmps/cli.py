@@ -105,7 +105,8 @@ def _parser() -> argparse.ArgumentParser:
     pl.add_argument("figures", nargs="*", metavar="FIGURE",
                     help=f"for a run folder: some of {', '.join(FIGURES)} (default: all)")
     pl.add_argument("--times", type=_non_negative("--times"), nargs="+", default=None,
-                    help="snapshot times (s) for the snapshots figure (default 1 2 3 4)")
+                    help="times (s) for the snapshots figure (default 1 2 3 4) and the "
+                         "deposit map (default: the end only)")
     pl.add_argument("--viscosity", type=_non_negative("--viscosity"), default=0.012,
                     help="plastic viscosity eta (Pa s, default 0.012)")
     pl.add_argument("--adhesive-force", type=_non_negative("--adhesive-force"), default=100.0,
@@ -291,7 +292,8 @@ def _plot(args) -> int:
             raise UsageError(f"unknown figure {bad[0]!r}; valid: {', '.join(FIGURES)}")
         wrote = 0
         for name in args.figures or FIGURES:
-            options = {"times": args.times} if name == "snapshots" and args.times else {}
+            options = ({"times": args.times} if name in ("snapshots", "deposit") and args.times
+                       else {})
             f = figure(run, name, **options)
             if f is None:
                 print(f"{name}: nothing to draw in {run}", file=sys.stderr)

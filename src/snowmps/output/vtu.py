@@ -26,6 +26,7 @@ def write_vtu(path: Path, state: ParticleState) -> None:
         "shear_rate": state.shear_rate,
         "viscosity": state.viscosity,
         "mobilised": state.mobilised.astype(np.int8),
+        "tag": state.tag.astype(np.int32),  # obstacle index, -1 elsewhere
     }
     mesh = meshio.Mesh(state.position, cells, point_data=point_data)
     with atomic_path(path) as tmp:

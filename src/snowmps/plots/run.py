@@ -155,43 +155,13 @@ def forces(run: Path, out: Path | None = None) -> Path | None:
     return out / "obstacle_forces.png"
 
 
-def deposit_map(run: Path, out: Path | None = None) -> Path | None:
-    """Plan view of the peak flow depth and the final deposit depth (Figs. 9, 14a-17a), from
-    the run's rasters, with the terrain's contour lines for DEM runs."""
-    from ..scenario.terrain import read_dem
-
-    run = Path(run)
-    rasters = sorted((run / "rasters").glob("*_deposit.asc"))
-    if not rasters:
-        return None
-    dep = read_dem(rasters[0])
-    pft = read_dem(str(rasters[0]).replace("_deposit.asc", "_pft.asc"))
-    if dep.z.shape[0] < 2:  # a 2D run: a profile, not a map
-        return None
-    out = Path(out or run / "figures")
-    out.mkdir(parents=True, exist_ok=True)
-    plt = _plt()
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5), layout="constrained")
-    extent = dep.bounds
-    for ax, grid, title in ((axes[0], pft, "peak flow depth (m)"),
-                            (axes[1], dep, "deposit depth at the end (m)")):
-        z = np.ma.masked_less_equal(grid.z, 0.0)
-        im = ax.imshow(z, origin="lower", extent=extent, cmap="Blues")
-        fig.colorbar(im, ax=ax, shrink=0.8, label=title)
-        ax.set_title(title)
-        ax.set_xlabel("x (m)")
-        ax.set_ylabel("y (m)")
-    _save(fig, out / "deposit.png")
-    plt.close(fig)
-    return out / "deposit.png"
-
-
 FIGURES = ("propagation", "snapshots", "forces", "deposit", "animation")
 
 
 def figure(run: Path, name: str, **options) -> Path | None:
     """One named figure of a run folder (None where the run has nothing to draw)."""
     from .animation import animation
+    from .deposit import deposit_map
 
     makers = {"propagation": propagation, "snapshots": snapshots, "forces": forces,
               "deposit": deposit_map, "animation": animation}
