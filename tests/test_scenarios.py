@@ -171,3 +171,21 @@ def test_random_invalid_files_give_one_line_errors_never_tracebacks(key, value, 
             build_case(sc)
         except ScenarioError as e:
             assert "\n" not in str(e)
+
+
+def test_cover_polygon_on_the_chute():
+    data = copy.deepcopy(BASE)
+    data["spacing_m"] = 0.02
+    data["cover"] = {"thickness_m": 0.04, "coordinates_m": [[1.0, 0.0], [2.0, 0.0],
+                                                            [2.0, 0.16], [1.0, 0.16]]}
+    s = build_case(parse_scenario(data)).state
+    cover = s.position[s.kind == Kind.ERODIBLE]
+    assert len(cover) > 50
+    assert (cover[:, 0] > 1.0).all() and (cover[:, 0] < 2.0).all()
+    assert (cover[:, 1] < 0.16).all()
+    # 1 m of bed along x is 1 / cos(35 deg) m of slope, 0.16 m wide, 2 layers
+    expected = 2 * (1.0 / np.cos(np.radians(35.0)) / 0.02) * (0.16 / 0.02)
+    assert len(cover) == pytest.approx(expected, rel=0.1)
+    data["dim"] = 2
+    with pytest.raises(ScenarioError, match="cover: polygons need dim = 3"):
+        build_case(parse_scenario(data))

@@ -240,3 +240,23 @@ def test_corrupted_dem_and_polygon_files_give_one_clean_error(tmp_path_factory, 
             tr.read_polygons(src)
     except tr.TerrainError as e:
         assert "\n" not in str(e) and src.name in str(e)
+
+
+@needs_data
+def test_cover_inside_an_entrainment_polygon(tmp_path):
+    """AvaFrame's ENT shapefile as the erodible cover's area: every cover particle stands over
+    the polygon, on the terrain, and the cover fills the polygon's part of the extent."""
+    ent = DATA / "avaframe-testCom1DFA/ENT/entParabola.shp"
+    data = _scenario("avaframe-testCom1DFA/DEM_PF_Topo.asc",
+                     "avaframe-testCom1DFA/REL/relParabola.shp", [2880, 3300, -4060, -3940], 2.0)
+    data["cover"] = {"thickness_m": 2.0, "path": str(ent)}
+    case = build_case(parse_scenario(data))
+    cover = case.state.position[case.state.kind == Kind.ERODIBLE]
+    (poly, _), = tr.read_polygons(ent)
+    assert len(cover) > 100 and tr.inside(poly, cover[:, 0], cover[:, 1]).all()
+    area = 0.5 * abs(np.dot(poly[:, 0], np.roll(poly[:, 1], -1))
+                     - np.dot(poly[:, 1], np.roll(poly[:, 0], -1)))
+    assert len(cover) == pytest.approx(area / 2.0 ** 2, rel=0.1)  # one layer of 2 m
+    with pytest.raises(ScenarioError, match="cover: .*at most one of path and coordinates_m"):
+        parse_scenario({**data, "cover": {"thickness_m": 2.0, "path": str(ent),
+                                          "coordinates_m": [[0, 0], [1, 0], [1, 1]]}})

@@ -90,7 +90,7 @@ def resolved(sc: Scenario, base_dir: Path | None) -> dict:
     data = sc.model_dump(mode="json")
     if data["terrain"].get("path"):
         data["terrain"]["path"] = str(resolve_path(data["terrain"]["path"], base_dir).resolve())
-    for r in data["release"]:
+    for r in data["release"] + ([data["cover"]] if data.get("cover") else []):
         if r.get("path"):
             r["path"] = str(resolve_path(r["path"], base_dir).resolve())
     return data
@@ -135,6 +135,10 @@ def build_case(sc: Scenario, base_dir: Path | None = None) -> Case:
         c = sc.cover
         cover = _across(profile_cover_2d(xs[1:-1], zs[1:-1], l0, c.thickness_m,
                                          (c.from_x_m, c.to_x_m)), width, l0, dim)
+        if c.path is not None or c.coordinates_m is not None:
+            if dim == 2:
+                raise ScenarioError("cover: polygons need dim = 3 (in 2D use from_x_m, to_x_m)")
+            cover = cover[_in_cover_polygons(c, base_dir, cover[:, 0], cover[:, 1])]
         if len(obstacle_pts):
             cover = cover[_far_from(cover, obstacle_pts, 0.5 * l0)]
         if c.from_x_m <= l0 < c.to_x_m:
@@ -198,6 +202,8 @@ def _build_dem_case(sc: Scenario, base_dir: Path | None) -> Case:
         if sc.cover is not None:
             c = sc.cover
             sel = (gx >= c.from_x_m) & (gx < c.to_x_m)
+            if c.path is not None or c.coordinates_m is not None:
+                sel &= _in_cover_polygons(c, base_dir, gx, gy, dem)
             cover = tr.layer_on_surface(surface, gx[sel], gy[sel], l0, c.thickness_m, "cover")
             cover_layers = int(np.floor(c.thickness_m / l0 + 0.5))
         snow = []
@@ -261,6 +267,26 @@ def _build_dem_case(sc: Scenario, base_dir: Path | None) -> Case:
                 parameters=dict(scenario=resolved(sc, base_dir), obstacles=[],
                                 wall_layers=layers, dem=str(t.path),
                                 dem_cellsize_m=dem.cellsize))
+
+
+def _in_cover_polygons(c, base_dir, x, y, dem=None) -> np.ndarray:
+    """Which points (x, y) lie inside the cover's polygons (cover.path or .coordinates_m)."""
+    from . import terrain as tr
+
+    if c.coordinates_m is not None:
+        polys = [np.asarray(c.coordinates_m, float)]
+    else:
+        where = resolve_path(c.path, base_dir)
+        polys = [p for p, _ in tr.read_polygons(where, "cover.path")]
+        if dem is not None:
+            _check_crs(dem, tr.polygons_crs(where, "cover.path"), where, "cover.path")
+    sel = np.zeros(len(x), bool)
+    for poly in polys:
+        sel |= tr.inside(poly, x, y)
+    if not sel.any():
+        raise ScenarioError("cover: its polygons hold no lattice point of the terrain (are "
+                            "they off the terrain, or in other coordinates?)")
+    return sel
 
 
 def _check_crs(dem, crs, path: Path, what: str) -> None:

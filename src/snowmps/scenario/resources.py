@@ -76,6 +76,23 @@ def _release_volume(sc: Scenario, base_dir: Path | None) -> float:
     return total
 
 
+def _cover_polygon_area(sc: Scenario, base_dir: Path | None) -> float | None:
+    """Plan area (m^2) of the cover's polygons, None without polygons."""
+    from .build import resolve_path
+    from .terrain import TerrainError, read_polygons
+
+    c = sc.cover
+    if c.coordinates_m is not None:
+        return _polygon_area(np.asarray(c.coordinates_m, float))
+    if c.path is None:
+        return None
+    try:
+        polys = read_polygons(resolve_path(c.path, base_dir), "cover.path")
+    except TerrainError as e:
+        raise ScenarioError(str(e)) from None
+    return sum(_polygon_area(np.asarray(p, float)) for p, _ in polys)
+
+
 def estimate_particles(sc: Scenario, base_dir: Path | None = None) -> dict:
     """Estimated particle counts per group (snow, cover, walls) and in all."""
     from .chute import chute_profile
@@ -91,6 +108,10 @@ def estimate_particles(sc: Scenario, base_dir: Path | None = None) -> dict:
             xmin, xmax = t.extent_m[:2]
             lo, hi = max(xmin, sc.cover.from_x_m), min(xmax, sc.cover.to_x_m)
             cover_area = area * max(hi - lo, 0.0) / (xmax - xmin)
+            polygons = _cover_polygon_area(sc, base_dir)
+            if polygons is not None:  # inside the polygons and the extent, at most
+                cover_area = min(cover_area, polygons * area / ((xmax - xmin)
+                                                                * (t.extent_m[3] - t.extent_m[2])))
     else:
         xs, zs = chute_profile(t.slope_deg, t.slope_length_m, t.runout_length_m,
                                t.side_wall_height_m)

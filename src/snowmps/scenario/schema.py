@@ -136,18 +136,29 @@ Release = Annotated[Union[BoxRelease, PolygonRelease], Field(discriminator="type
 
 
 class Cover(Strict):
-    """An erodible snow cover on the bed between two horizontal positions x (and, on a DEM,
-    inside the terrain's extent)."""
+    """An erodible snow cover on the bed between two horizontal positions x and, if given,
+    inside polygons (a file or coordinates; 3D only) — on a DEM also inside the terrain's
+    extent. AvaFrame's entrainment areas (ENT/*.shp) can be read as they are."""
 
     thickness_m: float = Field(gt=0, le=10, description="normal to the bed; at least half "
                                "a particle spacing (rounded to whole layers)")
     from_x_m: float = Field(0.0, description="start (horizontal x)")
     to_x_m: float = Field(1e9, description="end (horizontal x); default: to the end")
+    path: str | None = Field(None, description="shapefile (.shp) or GeoJSON with the polygons "
+                             "the cover lies in (3D), relative to the scenario file or the "
+                             "data folder")
+    coordinates_m: list[list[float]] | None = Field(None, description="[[x, y], ...]: one "
+                                                    "polygon instead of a file (3D)")
 
     @model_validator(mode="after")
     def _ordered(self):
         if not self.to_x_m > self.from_x_m:
             raise ValueError("to_x_m must be greater than from_x_m")
+        if self.path is not None and self.coordinates_m is not None:
+            raise ValueError("give at most one of path and coordinates_m")
+        if self.coordinates_m is not None and (len(self.coordinates_m) < 3 or any(
+                len(c) != 2 for c in self.coordinates_m)):
+            raise ValueError("coordinates_m needs at least 3 [x, y] pairs")
         return self
 
 
