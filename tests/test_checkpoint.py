@@ -69,3 +69,33 @@ def test_ctrl_c_writes_a_checkpoint_and_says_how_to_resume(tmp_path):
 
     assert json.loads((out / "summary.json").read_text())["status"] == "interrupted"
     assert len(list((out / "checkpoints").glob("checkpoint_*.pkl"))) >= 1
+
+
+def test_sigkill_at_random_moments_and_resume_is_bitwise(tmp_path):
+    """Two SIGKILLs at seeded random moments (checkpoint or not), each followed by a resume
+    (or a fresh start when no checkpoint was written yet): the end is the uninterrupted run."""
+    import random
+
+    rng = random.Random(7)
+    a, b = tmp_path / "a", tmp_path / "b"
+    t0 = time.time()
+    subprocess.run([sys.executable] + RUN + [str(a)], check=True, env=_env())
+    duration = time.time() - t0
+    cmd = RUN + [str(b)]
+    kills = 0
+    for _ in range(2):
+        p = subprocess.Popen([sys.executable] + cmd, env=_env())
+        time.sleep(rng.uniform(0.3, 0.9) * duration)
+        if p.poll() is None:
+            p.send_signal(signal.SIGKILL)
+            kills += 1
+        p.wait(timeout=120)
+        if list((b / "checkpoints").glob("checkpoint_*.pkl")):
+            cmd = ["-m", "snowmps.cli", "resume", str(b), "--quiet"]
+    if not (b / "final_state.npz").exists():
+        subprocess.run([sys.executable] + cmd, check=True, env=_env())
+    assert kills >= 1
+    fa, fb = np.load(a / "final_state.npz"), np.load(b / "final_state.npz")
+    for k in fa.files:
+        assert np.array_equal(fa[k], fb[k]), k
+    assert _rows(a / "timeseries.csv") == _rows(b / "timeseries.csv")
