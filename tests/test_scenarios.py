@@ -29,6 +29,10 @@ def test_builtin_scenarios_exist_and_are_valid():
         if name.startswith("lab-"):  # the paper's chute experiments
             assert (s.density_kg_m3, s.plastic_viscosity_pa_s) == (200.0, 0.012)
             assert (s.adhesive_force_pa, s.friction_angle_deg, sc.spacing_m) == (0.0, 24.0, 0.01)
+        elif name.startswith("water-"):  # the engine's water validation cases
+            assert (s.density_kg_m3, s.plastic_viscosity_pa_s, s.rheology) == (
+                1000.0, 0.001, "newtonian")
+            assert not sc.erosion.enabled
         else:  # the paper's field parameter set
             assert (s.density_kg_m3, s.plastic_viscosity_pa_s) == (320.0, 0.01)
             assert (s.adhesive_force_pa, s.friction_angle_deg) == (100.0, 24.0)
@@ -188,4 +192,36 @@ def test_cover_polygon_on_the_chute():
     assert len(cover) == pytest.approx(expected, rel=0.1)
     data["dim"] = 2
     with pytest.raises(ScenarioError, match="cover: polygons need dim = 3"):
+        build_case(parse_scenario(data))
+
+
+@pytest.mark.parametrize("name,case_name,spacing", [("water-dam-break", "dam-break", 0.02),
+                                                    ("water-hydrostatic", "hydrostatic", 0.02)])
+def test_water_scenarios_are_the_builtin_water_cases(name, case_name, spacing):
+    """The scenario files of the water cases build the same particles and model as the Python
+    builders behind `snowmps run dam-break|hydrostatic`, and run to the same bits."""
+    from snowmps.cases import build
+    from snowmps.simulation import Simulation
+
+    for dim in (2, 3):
+        a = build(case_name, dim=dim, spacing=spacing, end_time=0.02)
+        b = _scenario_case(name, spacing=spacing, end_time=0.02, dim=dim)
+        assert a.model.as_dict() == b.model.as_dict()
+        for k in ("position", "kind", "wall_depth"):
+            assert np.array_equal(getattr(a.state, k), getattr(b.state, k)), k
+        if dim == 2:
+            Simulation(a, None, progress=False).run()
+            Simulation(b, None, progress=False).run()
+            assert np.array_equal(a.state.position, b.state.position)
+            assert np.array_equal(a.state.pressure, b.state.pressure)
+
+
+def test_block_releases_must_fit_the_tank():
+    data = tomllib.loads(scenario_path("water-dam-break").read_text())
+    data["release"][0]["hi_m"] = [0.2, 0.2, 0.9]
+    with pytest.raises(ScenarioError, match="release.0: the block .* is not inside the tank"):
+        build_case(parse_scenario(data))
+    data = tomllib.loads(scenario_path("lab-slope-only").read_text())
+    data["release"] = [{"type": "block", "lo_m": [0, 0, 0], "hi_m": [0.1, 0.1, 0.1]}]
+    with pytest.raises(ScenarioError, match="block release belongs in a tank"):
         build_case(parse_scenario(data))

@@ -101,6 +101,11 @@ def build_case(sc: Scenario, base_dir: Path | None = None) -> Case:
     check_memory(sc, base_dir)
     if sc.terrain.type == "dem":
         return _build_dem_case(sc, base_dir)
+    if sc.terrain.type == "tank":
+        return _build_tank_case(sc)
+    if any(r.type == "block" for r in sc.release):
+        raise ScenarioError("release: a block release belongs in a tank (terrain.type = "
+                            "\"tank\"); on a chute use type = \"box\"")
     model = build_model(sc)
     l0, dim, t = sc.spacing_m, sc.dim, sc.terrain
     inner = inner_wall_layers_needed(model.radius_density)
@@ -174,6 +179,49 @@ def build_case(sc: Scenario, base_dir: Path | None = None) -> Case:
                 parameters=dict(scenario=resolved(sc, base_dir), obstacles=names,
                                 wall_layers=layers, runout_start_x_m=float(x1),
                                 chute_end_x_m=float(x_end)))
+
+
+def _build_tank_case(sc: Scenario) -> Case:
+    """Fluid blocks in a box tank (cases/tanks.py geometry): the water cases as scenarios."""
+    from ..cases.tanks import snap
+    from ..geometry import lattice_block, tank_walls
+
+    if sc.obstacles or sc.cover is not None:
+        raise ScenarioError("terrain: a tank takes release blocks only (no cover, obstacles)")
+    model = build_model(sc)
+    l0, dim, t = sc.spacing_m, sc.dim, sc.terrain
+    inner = inner_wall_layers_needed(model.radius_density)
+    layers = wall_layers_needed(model.radius_density, model.radius_laplacian, inner)
+    try:
+        size = [snap(t.length_m, l0, "terrain.length_m"), snap(t.width_m, l0, "terrain.width_m"),
+                snap(t.height_m, l0, "terrain.height_m")]
+        blocks = []
+        for k, r in enumerate(sc.release):
+            if r.type != "block":
+                raise ScenarioError(f"release.{k}: in a tank a release is a block")
+            lo = [round(v / l0) * l0 for v in r.lo_m]
+            hi = [lo[a] + snap(r.hi_m[a] - r.lo_m[a], l0, f"release.{k} size") for a in range(3)]
+            if any(lo[a] < -1e-9 or hi[a] > size[a] + 1e-9 for a in (0, 2)) or (
+                    dim == 3 and (lo[1] < -1e-9 or hi[1] > size[1] + 1e-9)):
+                raise ScenarioError(f"release.{k}: the block {r.lo_m} .. {r.hi_m} m is not "
+                                    f"inside the tank [0, 0, 0] .. {size} m")
+            blocks.append(lattice_block(lo, hi, l0, dim))
+    except ValueError as e:
+        raise ScenarioError(str(e)) from None
+    fluid = np.vstack(blocks)
+    if len(fluid) != thin_out(fluid, 0.5 * l0).sum():
+        raise ScenarioError("release blocks overlap each other")
+    walls, wall_kind, wall_depth = tank_walls([0, 0, 0], size, l0, dim, layers, inner,
+                                              with_depth=True)
+    state = ParticleState.from_positions(
+        np.vstack([fluid, walls]),
+        np.concatenate([np.full(len(fluid), Kind.MOVING, np.int8), wall_kind]),
+        np.concatenate([np.zeros(len(fluid)), wall_depth]))
+    return Case(name=sc.name, description=sc.description or sc.name, model=model, state=state,
+                end_time=sc.end_time_s, output_interval=sc.output.interval_s,
+                front_percentile=sc.output.front_percentile,
+                parameters=dict(scenario=resolved(sc, None), obstacles=[], wall_layers=layers,
+                                tank_m=size))
 
 
 def _build_dem_case(sc: Scenario, base_dir: Path | None) -> Case:

@@ -59,7 +59,10 @@ def _release_volume(sc: Scenario, base_dir: Path | None) -> float:
         return max(1.0, np.floor(thickness / l0 + 0.5)) * l0
 
     for k, r in enumerate(sc.release):
-        if r.type == "box":
+        if r.type == "block":
+            ext = np.subtract(r.hi_m, r.lo_m)
+            total += ext[0] * ext[2] * (ext[1] if sc.dim == 3 else 1.0)
+        elif r.type == "box":
             w = 1.0 if sc.dim == 2 else (r.width_m or t.width_m)
             total += r.length_m * w * layered(r.thickness_m)
         elif r.coordinates_m:
@@ -100,7 +103,15 @@ def estimate_particles(sc: Scenario, base_dir: Path | None = None) -> dict:
     l0, dim, t = sc.spacing_m, sc.dim, sc.terrain
     re_d, re_l = sc.numerics.radius_density_l0, sc.numerics.radius_laplacian_l0
     layers = wall_layers_needed(re_d, re_l, inner_wall_layers_needed(re_d))
-    if t.type == "dem":
+    if t.type == "tank":
+        w = t.width_m + 2 * layers * l0
+        if dim == 2:
+            walls = layers * (t.length_m + 2 * layers * l0 + 2 * t.height_m) / l0
+        else:
+            walls = layers * ((t.length_m + 2 * layers * l0) * w
+                              + 2 * t.height_m * (t.length_m + w)) / l0 ** 2
+        cover_area = 0.0
+    elif t.type == "dem":
         area = _dem_area(sc, base_dir)
         walls = layers * area / l0 ** 2
         cover_area = area

@@ -96,7 +96,17 @@ class DemTerrain(Strict):
         return self
 
 
-Terrain = Annotated[Union[Chute, DemTerrain], Field(discriminator="type")]
+class Tank(Strict):
+    """A closed box tank open at the top (the water cases: hydrostatic column, dam break):
+    x along the tank from its back wall at x = 0, y across (3D), z up from the floor."""
+
+    type: Literal["tank"]
+    length_m: float = Field(gt=0, le=100, description="inner length along x")
+    width_m: float = Field(1.0, gt=0, le=100, description="inner width along y (3D)")
+    height_m: float = Field(gt=0, le=100, description="wall height above the floor")
+
+
+Terrain = Annotated[Union[Chute, DemTerrain, Tank], Field(discriminator="type")]
 
 
 class BoxRelease(Strict):
@@ -132,7 +142,23 @@ class PolygonRelease(Strict):
         return self
 
 
-Release = Annotated[Union[BoxRelease, PolygonRelease], Field(discriminator="type")]
+class BlockRelease(Strict):
+    """An axis-aligned block of fluid in a tank, from corner lo_m to corner hi_m (x, y, z;
+    y ignored in 2D), on the particle lattice of the tank."""
+
+    type: Literal["block"]
+    lo_m: list[float] = Field(min_length=3, max_length=3, description="x, y, z")
+    hi_m: list[float] = Field(min_length=3, max_length=3, description="x, y, z")
+
+    @model_validator(mode="after")
+    def _ordered(self):
+        if not all(h > lo for lo, h in zip(self.lo_m, self.hi_m)):
+            raise ValueError("hi_m must exceed lo_m on every axis")
+        return self
+
+
+Release = Annotated[Union[BoxRelease, PolygonRelease, BlockRelease],
+                    Field(discriminator="type")]
 
 
 class Cover(Strict):
