@@ -240,6 +240,13 @@ def _cases(_args) -> int:
     print("cases (snowmps run NAME --dim 2|3):")
     for name in CASE_NAMES:
         print(f"  {name:22s} {describe(name)}")
+    from .ensemble.expand import builtin_names as ensemble_names, load_ensemble
+    from .ensemble.expand import ensemble_path
+
+    print("ensembles (snowmps ensemble NAME, snowmps check NAME):")
+    for name in ensemble_names():
+        spec = load_ensemble(ensemble_path(name))
+        print(f"  {name:22s} {getattr(spec, 'description', '') or 'varies ' + spec.base}")
     return 0
 
 
@@ -377,6 +384,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("snowmps: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # `snowmps cases | head`: the reader left, nothing is wrong
+        sys.stdout = None
+        return 0
 
 
 if __name__ == "__main__":
