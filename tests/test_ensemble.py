@@ -227,7 +227,7 @@ def test_local_cluster_members_equal_snowmps_run_and_a_failure_is_reported(local
     table = list(csv.DictReader(open(local_run["out"] / "members.csv")))
     assert [r["status"] for r in table] == ["finished", "finished", "failed"]
     assert "beyond the slope" in table[2]["error"] and table[2]["runout_m"] == ""
-    assert all(float(r["runout_m"]) > 0 and float(r["max_speed_m_s"]) > 0 for r in table[:2])
+    assert all(float(r["runout_m"]) > 0 and float(r["peak_speed_m_s"]) > 0 for r in table[:2])
     for name in ("exceedance/pft_gt_0.1.asc", "figures/exceedance_pft.png",
                  "figures/sensitivity.png"):
         assert (local_run["out"] / name).is_file(), name
@@ -359,7 +359,7 @@ def test_exceedance_is_the_fraction_of_finished_members_above_the_threshold(tmp_
                 stacks[f].append(values[f])
         m = _synthetic_member(tmp_path / f"m{k}", grid, values, tif=True)
         members.append(dict(m, status=status))
-    rec = dict(members=members, thresholds=dict(pft_m=[0.5, 1.5], pfv_m_s=[1.0], ppr_pa=[]))
+    rec = dict(members=members, thresholds=dict(pft_m=[0.5, 1.5], pfv_m_s=[1.0], ppr_kpa=[]))
     written = exceedance_rasters(rec, tmp_path / "ens")
     assert [(w["field"], w["threshold"]) for w in written] == [("pft", 0.5), ("pft", 1.5),
                                                                ("pfv", 1.0)]
@@ -403,3 +403,20 @@ release.0.thickness_m = 0.2
     assert (sc.release[0].thickness_m, sc.release[0].length_m) == (0.2, 0.3)
     with pytest.raises(ScenarioError, match=r"ensemble\.set\.release\.1: no item 1"):
         expand(_file(tmp_path, text.replace("release.0", "release.1"), "bad.toml"))
+
+
+def test_huge_factorial_is_refused_quickly(tmp_path):
+    """4 ranges of 65,536 values: 1.8e19 members (an int64 product would wrap to 0)."""
+    text = TINY + "".join(_vary(f, "range = {start = 0.01, stop = 0.02, num = 65536}")
+                          for f in ("snow.friction_angle_deg", "snow.adhesive_force_pa",
+                                    "snow.density_kg_m3", "release.0.thickness_m"))
+    with pytest.raises(ScenarioError, match="more than"):
+        expand(_file(tmp_path, text))
+
+
+def test_range_and_list_of_the_same_values_give_the_same_ids(tmp_path):
+    a = expand(_file(tmp_path, TINY + _vary("snow.friction_angle_deg",
+                                            "range = {start = 0.0, stop = 1.0, num = 11}"), "a.toml"))
+    b = expand(_file(tmp_path, TINY + _vary("snow.friction_angle_deg", "values = [0.3]"),
+                     "b.toml"))
+    assert a.members[3].id == b.members[0].id

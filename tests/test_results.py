@@ -141,3 +141,13 @@ def test_report_loads_in_a_headless_browser_with_every_image(stopping_run):
                              text, count=1))
     ok, total2, _ = _render(broken)
     assert total2 == total and ok == total - 1
+
+
+def test_runout_and_peaks_are_tracked_without_an_output_folder():
+    from snowmps.cli import _scenario_case
+    from snowmps.simulation import Simulation
+
+    case = _scenario_case("lab-stakes-0.04", spacing=0.02, end_time=0.05, dim=2)
+    s = Simulation(case, None, progress=False).run()
+    assert s["results"]["peak_speed_m_s"] >= s["final"]["max_speed_m_s"] > 0
+    assert np.isfinite(s["results"]["runout_m"])

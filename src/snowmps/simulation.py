@@ -157,11 +157,15 @@ class Simulation:
         self._front = (self.steps, value)
         return value
 
-    def _row(self, info, wall) -> dict:
-        front, speed = self.propagation(), max_speed(self.state)
+    def _track_peaks(self) -> None:
+        """Runout (largest propagation distance) and peak speed so far, every step."""
+        front = self.propagation()
         if np.isfinite(front):
             self.max_front = float(np.nanmax([self.max_front, front]))
-        self.peak_speed = max(self.peak_speed, speed)
+        self.peak_speed = max(self.peak_speed, max_speed(self.state))
+
+    def _row(self, info, wall) -> dict:
+        front, speed = self.propagation(), max_speed(self.state)
         c = self.state.counts()
         snow = c["moving"] + c["erodible"]
         return dict(step=self.steps, time_s=self.time, dt_s=info.dt, moving=c["moving"],
@@ -187,7 +191,8 @@ class Simulation:
 
         if self.case.raster is not None:
             grid, cos = self.case.raster
-            return PeakFields(grid, self.model.spacing, self.model.dim, cos)
+            return PeakFields(grid, self.model.spacing, self.model.dim, cos,
+                              self.model.density)
         fixed = self.state.position[self.state.kind != Kind.MOVING]
         if not len(fixed):
             return None
@@ -200,7 +205,7 @@ class Simulation:
             grid = Grid(float(lo[0]), float(lo[1]), cs, nx,
                         max(1, int(np.ceil((hi[1] - lo[1]) / cs))))
         return PeakFields(grid, self.model.spacing, self.model.dim,
-                          np.ones(grid.nx * grid.ny))
+                          np.ones(grid.nx * grid.ny), self.model.density)
 
     @property
     def obstacles(self) -> list[str]:
@@ -360,6 +365,17 @@ class Simulation:
         self._stop_signal = signum
 
     def run(self) -> dict:
+        """Advance to end_time with the writers on their schedules; returns the summary.
+
+        BLAS is held to one thread for the run (threadpoolctl): the CG solvers' dot products
+        then give the same bits whatever OPENBLAS_NUM_THREADS says, so that a run repeats
+        bit for bit at a given numba thread count (and a busy core does not slow BLAS)."""
+        from threadpoolctl import threadpool_limits
+
+        with threadpool_limits(limits=1, user_api="blas"):
+            return self._run()
+
+    def _run(self) -> dict:
         import signal
 
         wall0 = time.perf_counter()
@@ -414,7 +430,8 @@ class Simulation:
                 self.deposited_total += info.deposited
                 self.eroded_total += info.eroded
                 self._check_step(info, speed_before)
-                force_rows = self._force_rows() if forces is not None else []
+                force_rows = self._force_rows() if self.obstacles else []
+                self._track_peaks()
                 if self.peaks is not None:
                     self.peaks.update(self.state)
                 self.removed_step = self._remove_escaped()
@@ -422,7 +439,8 @@ class Simulation:
                 if ts is not None:
                     ts.write(self._row(info, time.perf_counter() - t_step))
                 for row in force_rows:
-                    forces.write(row)
+                    if forces is not None:
+                        forces.write(row)
                     peak = self.obstacle_peaks[row["obstacle"]]
                     peak["peak_force_N"] = max(peak["peak_force_N"], row["F_N"])
                     peak["peak_pressure_Pa"] = max(peak["peak_pressure_Pa"],

@@ -7,7 +7,8 @@
   slope and its upstream face), peak pressure force per obstacle (N); per metre of width in
   2D; all from the member's summary.json.
 * ``exceedance/FIELD_gt_THRESHOLD.asc`` (and ``.tif`` where the members have GeoTIFFs): for
-  the peak flow depth (pft), peak speed (pfv) and peak pressure (ppr), the fraction of the
+  the peak flow depth (pft), peak speed (pfv) and peak pressure (ppr, rho u^2 in kPa as in
+  AvaFrame), the fraction of the
   finished members whose peak value in the cell is greater than the threshold; on the
   members' raster grid, with its georeferencing. Members on different grids (a varied
   particle spacing changes the chute's 2 l0 cells) are sampled onto the finest grid over the
@@ -25,12 +26,12 @@ from pathlib import Path
 
 import numpy as np
 
-from ..output.atomic import atomic_path, write_text
+from ..output.atomic import atomic_path, read_json, write_text
 from ..output.rasters import Grid, write_asc, write_tif
 
 FIELDS = {"pft": ("pft_m", "peak flow depth", "m"), "pfv": ("pfv_m_s", "peak speed", "m/s"),
-          "ppr": ("ppr_pa", "peak pressure", "Pa")}
-OUTPUTS = {"runout_m": "runout (m)", "max_speed_m_s": "maximum speed (m/s)",
+          "ppr": ("ppr_kpa", "peak pressure (rho u^2)", "kPa")}
+OUTPUTS = {"runout_m": "runout (m)", "peak_speed_m_s": "peak speed (m/s)",
            "deposit_volume_m3": "deposit volume (m³)",
            "retained_mass_kg": "mass retained upstream of the obstacles (kg)"}
 
@@ -97,16 +98,20 @@ def member_outputs(folder: Path) -> dict:
     and peak speed of the run, deposit volume, and per obstacle the peak force and the snow
     retained upstream of it (``retained_mass_kg``: that of the most upstream obstacle;
     Simulation.obstacle_results, docs/results.md)."""
-    summary = json.loads((folder / "summary.json").read_text())
+    summary = read_json(folder / "summary.json")
     results = summary.get("results") or {}
     obstacles = summary.get("obstacles") or {}
     out = dict(runout_m=results.get("runout_m", float("nan")),
-               max_speed_m_s=results.get("peak_speed_m_s", float("nan")),
+               peak_speed_m_s=results.get("peak_speed_m_s", float("nan")),
                deposit_volume_m3=(summary.get("rasters") or {}).get("deposit_volume_m3",
                                                                      float("nan")),
-               retained_mass_kg=float("nan"), steps=summary["steps"])
+               retained_mass_kg=float("nan"), steps=summary.get("steps", ""))
     if obstacles:
-        first = min(obstacles.values(), key=lambda o: o.get("face_m", np.inf))
+        def upstream(o):
+            face = o.get("face_m")
+            return face if face is not None and np.isfinite(face) else np.inf
+
+        first = min(obstacles.values(), key=upstream)
         out["retained_mass_kg"] = first["retained_mass_kg"]
         out.update({f"peak_force_N.{k}": o["peak_force_N"] for k, o in obstacles.items()})
     return out
@@ -125,7 +130,12 @@ def members_table(rec: dict) -> tuple[list[str], list[dict]]:
         row = dict(member=m["index"], id=m["id"], status=m["status"])
         row.update({p: m["parameters"].get(p, "") for p in rec["parameters"]})
         if m["status"] in ("finished", "skipped"):
-            values = member_outputs(Path(m["folder"]))
+            try:
+                values = member_outputs(Path(m["folder"]))
+            except (ValueError, KeyError, OSError) as e:  # a damaged member folder
+                m.update(status="failed", error=f"unreadable results: {e}")
+                row["status"] = "failed"
+                values = {}
             row.update(values)
             outputs += [k for k in values if k not in outputs]
         row.update(threads=m.get("threads", ""), wall_seconds=m.get("wall_seconds", ""),
@@ -185,7 +195,7 @@ def aggregate(out: str | Path, figures: bool = True) -> dict:
     """Members table, exceedance rasters and figures of the ensemble folder ``out``; the
     result is stored in ``ensemble.json`` under "aggregate" and returned."""
     out = Path(out)
-    rec = json.loads((out / "ensemble.json").read_text())
+    rec = read_json(out / "ensemble.json")
     head, rows = members_table(rec)
     _write_csv(out / "members.csv", head, rows)
     rasters = exceedance_rasters(rec, out)

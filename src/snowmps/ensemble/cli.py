@@ -72,7 +72,9 @@ def report_command(args) -> int:
     if not (folder / "ensemble.json").is_file():
         raise UsageError(f"{folder} is not an ensemble folder (no ensemble.json); "
                          "snowmps ensemble FILE --out FOLDER writes one")
-    rec = json.loads((folder / "ensemble.json").read_text())
+    from ..output.atomic import read_json
+
+    rec = read_json(folder / "ensemble.json")
     if "aggregate" not in rec or not (folder / "members.csv").is_file():
         aggregate(folder)  # an interrupted run: aggregate what is there
     print(report(folder))

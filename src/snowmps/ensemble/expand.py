@@ -20,6 +20,7 @@ import copy
 import hashlib
 import itertools
 import json
+import math
 import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
@@ -66,7 +67,10 @@ def _short(v) -> str:
 
 
 def member_id(sc: Scenario) -> str:
-    text = json.dumps(sc.model_dump(mode="json"), sort_keys=True, separators=(",", ":"))
+    """First 16 hex digits of the SHA-256 of the resolved scenario (sorted JSON), name and
+    description left out: the same physics gets the same id whatever it is called."""
+    data = sc.model_dump(mode="json", exclude={"name", "description"})
+    text = json.dumps(data, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
@@ -173,8 +177,10 @@ def _set_path(data: dict, path: str, value) -> None:
 
 
 def _absolute_paths(data: dict, folder: Path) -> None:
-    """Data paths (terrain.path, release.N.path) relative to ``folder`` -> absolute."""
-    items = [data.get("terrain") or {}] + list(data.get("release") or [])
+    """Data paths (terrain.path, release.N.path, cover.path) relative to ``folder`` ->
+    absolute, so that every worker finds them whatever its working folder."""
+    items = ([data.get("terrain") or {}] + list(data.get("release") or [])
+             + [data.get("cover") or {}])
     for item in items:
         if isinstance(item, dict) and isinstance(item.get("path"), str):
             item["path"] = str(resolve_path(item["path"], folder).resolve())
@@ -184,7 +190,9 @@ def _axis_values(v) -> list:
     if v.kind == "values":
         return list(v.values)
     r = v.range
-    return [float(x) for x in np.linspace(r.start, r.stop, r.num)]
+    # 15 significant digits: 0.1 * 3 from linspace is 0.3, the value a user would write,
+    # so a range and a list of the same values give the same member ids
+    return [float(f"{x:.15g}") for x in np.linspace(r.start, r.stop, r.num)]
 
 
 def draw_samples(method: str, n: int, seed: int, lows, highs) -> np.ndarray:
@@ -254,7 +262,7 @@ def expand(path: str | Path) -> Plan:
         points = [tuple(float(x) for x in p) for p in draw_samples(
             s.method, s.n, s.seed, [v.sample.low for v in sampled],
             [v.sample.high for v in sampled])]
-    count = len(options) * int(np.prod([len(g) for g in grids])) * len(points)
+    count = len(options) * math.prod(len(g) for g in grids) * len(points)
     if count > MAX_MEMBERS:
         raise ScenarioError(f"{src}: ensemble: {count:,} members, more than {MAX_MEMBERS:,}")
 
@@ -288,5 +296,5 @@ def expand(path: str | Path) -> Plan:
                 members.append(Member(index, mid, params, sc))
     columns = (["release"] if spec.releases else []) + fields
     return Plan(spec, path, base_path, members, columns,
-                dict(releases=len(options), factorial=int(np.prod([len(g) for g in grids])),
+                dict(releases=len(options), factorial=math.prod(len(g) for g in grids),
                      samples=len(points)))

@@ -6,8 +6,10 @@ import csv
 import json
 from pathlib import Path
 
+from ..output.atomic import read_json
+
 MAX_ROWS = 40  # the rest is in members.csv
-_SHOWN = ("runout_m", "max_speed_m_s", "deposit_volume_m3", "retained_mass_kg")
+_SHOWN = ("runout_m", "peak_speed_m_s", "deposit_volume_m3", "retained_mass_kg")
 
 
 def _table(head: list[str], rows: list[list[str]]) -> list[str]:
@@ -26,7 +28,7 @@ def _short(text: str) -> str:
 
 def report(out: str | Path) -> str:
     out = Path(out)
-    rec = json.loads((out / "ensemble.json").read_text())
+    rec = read_json(out / "ensemble.json")
     agg = rec.get("aggregate") or {}
     c = rec["counts"]
     sh = rec["shape"]

@@ -86,8 +86,10 @@ def run_member(scenario: dict, folder: str, threads) -> dict:
         t0 = time.perf_counter()
         try:
             sc = parse_scenario(scenario, f"{folder}/scenario.toml")
+            _clear_outputs(Path(folder))  # nothing of an earlier attempt on this worker
             # the member's data paths are absolute (expand.py): no base folder needed
-            summary = run_scenario(sc, None, Path(folder))
+            summary = run_scenario(sc, None, Path(folder),
+                                   command=["snowmps", "run", f"{folder}/scenario.toml"])
         except Exception as e:  # noqa: BLE001 - any failure is the member's result
             return dict(status="failed", error=_one_line(e), threads=used, worker=worker,
                         wall_seconds=time.perf_counter() - t0)
@@ -95,6 +97,14 @@ def run_member(scenario: dict, folder: str, threads) -> dict:
                       steps=summary["steps"], wall_seconds=time.perf_counter() - t0)
         _note(Path(folder), result)
         return result
+
+
+def _clear_outputs(folder: Path) -> None:
+    """Remove run outputs, keeping what prepare_member wrote."""
+    for p in folder.iterdir():
+        if p.name in ("scenario.toml", "member.json"):
+            continue
+        shutil.rmtree(p) if p.is_dir() else p.unlink()
 
 
 def _note(folder: Path, result: dict) -> None:
@@ -161,16 +171,29 @@ def _host_threads(client) -> dict:
     return {h: max(1, host_cores.get(h, 1) // n) for h, n in procs.items()}
 
 
-def _connect(scheduler: str | None, workers: int | None, n_tasks: int):
+def _connect(scheduler: str | None, workers: int | None, n_tasks: int,
+             threads: int | None = None):
     """(client, cluster or None, description)."""
+    import dask
     from distributed import Client, LocalCluster
 
     if scheduler is None:
-        n = workers or max(1, min(cores(), n_tasks))
+        fit = max(1, cores() // (threads or 1))  # workers x threads <= cores
+        n = workers or max(1, min(fit, n_tasks))
+        if n * (threads or 1) > cores():
+            print(f"snowmps: warning: {n} workers x {threads or 1} threads is more than the "
+                  f"{cores()} cores", file=sys.stderr)
+        from ..scenario.resources import available_memory
+
         # one process per simulation: numba and pyamg hold the GIL-free work, and a crash
-        # (or the memory limit) takes one member down, not the ensemble
+        # takes one member down, not the ensemble. Each member's memory check sees its share
+        # of the machine; the nanny does not kill (memory_limit 0) and a crashed member is
+        # not retried into a half-written folder (allowed-failures 0).
+        share = available_memory() / n / 2 ** 20
+        dask.config.set({"distributed.scheduler.allowed-failures": 0})
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                               dashboard_address=None)
+                               dashboard_address=None, memory_limit=0,
+                               env={"SNOWMPS_MEMORY_LIMIT_MIB": f"{share:.0f}"})
         return Client(cluster), cluster, dict(scheduler="local", workers=n)
     try:
         client = Client(scheduler, timeout="20s")
@@ -210,7 +233,7 @@ def run_ensemble(plan: Plan, out: str | Path, *, scheduler: str | None = None,
     if not todo:
         return _record(plan, out, records, dict(scheduler=None, workers=0), "finished")
 
-    client, cluster, info = _connect(scheduler, workers, len(todo))
+    client, cluster, info = _connect(scheduler, workers, len(todo), threads)
     try:
         if threads is not None:
             info["threads"] = per = int(threads)
@@ -226,14 +249,22 @@ def run_ensemble(plan: Plan, out: str | Path, *, scheduler: str | None = None,
         futures = {}                # an earlier run's task of the same member
         for m in todo:
             folder = out / "members" / m.id
-            prepare_member(m, folder, plan)
-            f = client.submit(run_member, m.scenario_data(), str(folder), per,
-                              key=f"snowmps-member-{m.id}-{run}", pure=False)
+            try:  # a member that cannot even be set up fails alone
+                prepare_member(m, folder, plan)
+                f = client.submit(run_member, m.scenario_data(), str(folder), per,
+                                  key=f"snowmps-member-{m.id}-{run}", pure=False)
+            except Exception as e:  # noqa: BLE001 - recorded as the member's failure
+                records[m.index].update(status="failed", error=_one_line(e))
+                log(f"member {m.index} ({m.id}) failed before it ran: {_one_line(e)}")
+                continue
             futures[f] = records[m.index]
         _wait(client, futures, plan, out, records, info, log, poll_seconds)
     except KeyboardInterrupt:
         # the cluster goes down with the client; unfinished members run again next time
         _record(plan, out, records, info, "interrupted")
+        raise
+    except Exception as e:
+        _record(plan, out, records, info, f"failed: {_one_line(e)}")
         raise
     finally:
         client.close()

@@ -85,7 +85,8 @@ class Thresholds(Strict):
 
     pft_m: list[float] = Field([0.1], description="peak flow depth (m)")
     pfv_m_s: list[float] = Field([1.0], description="peak speed (m/s)")
-    ppr_pa: list[float] = Field([1000.0], description="peak pressure (Pa)")
+    ppr_kpa: list[float] = Field([1.0], description="peak pressure rho u^2 (kPa, the "
+                                 "AvaFrame convention of the _ppr rasters)")
 
 
 class Ensemble(Strict):

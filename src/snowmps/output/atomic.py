@@ -41,3 +41,16 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None):
 def write_text(path: str | os.PathLike, text: str) -> None:
     with atomic_path(path) as tmp:
         tmp.write_text(text)
+
+
+def read_json(path: str | os.PathLike) -> dict:
+    """A JSON file written by snowmps; a missing or damaged one is a ValueError naming it."""
+    import json
+
+    path = Path(path)
+    try:
+        return json.loads(path.read_text())
+    except FileNotFoundError:
+        raise ValueError(f"{path}: missing (was the run or ensemble finished?)") from None
+    except (OSError, ValueError) as e:
+        raise ValueError(f"{path}: not readable JSON ({e})") from None

@@ -1,11 +1,14 @@
-"""Peak-value rasters of a run (AvaFrame/RAMMS style): peak flow depth (``_pft``), peak flow
-speed (``_pfv``), peak pressure (``_ppr``) and final deposit depth (``_deposit``).
+"""Peak-value rasters of a run (AvaFrame/RAMMS style): peak flow depth (``_pft``, m), peak flow
+speed (``_pfv``, m/s), peak pressure (``_ppr``, kPa: the dynamic pressure rho |u|^2 as AvaFrame
+defines it, so that the rasters compare with other tools'), peak MPS pressure (``_pmps``, Pa:
+the fluid pressure of the pressure equation, Eq. 18, which holds the static load too) and
+final deposit depth (``_deposit``, m).
 
 The grid is the DEM's when the scenario has one, else a grid of 2 l0 cells over the
 horizontal extent of the walls. Each step the moving particles are binned by cell:
 flow depth h = N l0^3 cos(theta) / A (N particles in a cell of area A, theta the terrain slope
 in the cell: the volume per unit of slope-parallel area, i.e. the depth normal to the
-terrain), speed and pressure the largest of the cell's particles; the running maximum is kept.
+terrain), speed and pressures the largest of the cell's particles; the running maximum is kept.
 The deposit depth at the end bins the deposited snow (erodible particles that have flowed) the
 same way. Written as ESRI ASCII grids and, with a DEM, as GeoTIFFs with the DEM's
 georeferencing (docs/results.md).
@@ -45,13 +48,15 @@ class Grid:
 class PeakFields:
     """Running peak flow depth, speed and pressure on a grid (see the module docstring)."""
 
-    def __init__(self, grid: Grid, spacing: float, dim: int, cos_slope: np.ndarray):
-        self.grid, self.l0, self.dim = grid, spacing, dim
+    def __init__(self, grid: Grid, spacing: float, dim: int, cos_slope: np.ndarray,
+                 density: float = 1000.0):
+        self.grid, self.l0, self.dim, self.density = grid, spacing, dim, float(density)
         self.cos = np.asarray(cos_slope, float).ravel()
         n = grid.nx * grid.ny
         self.depth = np.zeros(n)
         self.speed = np.zeros(n)
-        self.pressure = np.zeros(n)
+        self.pressure = np.zeros(n)  # MPS pressure (Pa)
+        self.dynamic = np.zeros(n)  # rho |u|^2 (Pa)
 
     def _bin_depth(self, positions):
         cell, ok = self.grid.index(positions[:, 0], positions[:, 1])
@@ -71,6 +76,7 @@ class PeakFields:
         speed = np.linalg.norm(state.velocity[moving], axis=1)
         np.maximum.at(self.speed, cell[ok], speed[ok])
         np.maximum.at(self.pressure, cell[ok], state.pressure[moving][ok])
+        np.maximum.at(self.dynamic, cell[ok], self.density * speed[ok] ** 2)
 
     def deposit(self, state) -> np.ndarray:
         from ..state import Kind
@@ -79,13 +85,14 @@ class PeakFields:
         return self._bin_depth(state.position[dep])[0]
 
     def write(self, folder: Path, name: str, state) -> dict:
-        """Write the four rasters; returns their paths and the deposit's figures."""
+        """Write the five rasters; returns their paths and the deposit's figures."""
         folder = Path(folder)
         folder.mkdir(parents=True, exist_ok=True)
         deposit = self.deposit(state)
         out = {}
         for suffix, values in (("pft", self.depth), ("pfv", self.speed),
-                               ("ppr", self.pressure), ("deposit", deposit)):
+                               ("ppr", self.dynamic / 1000.0), ("pmps", self.pressure),
+                               ("deposit", deposit)):
             grid2d = values.reshape(self.grid.ny, self.grid.nx)
             out[suffix] = str(write_asc(folder / f"{name}_{suffix}.asc", self.grid, grid2d))
             if self.grid.crs is not None or self.dim == 3:

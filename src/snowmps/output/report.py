@@ -11,10 +11,9 @@ from __future__ import annotations
 
 import base64
 import html
-import json
 from pathlib import Path
 
-from .atomic import write_text
+from .atomic import read_json, write_text
 
 CAPTIONS = {
     "propagation.png": "Propagation distance against time (Figs. 10, 14b-17b): the 99th "
@@ -76,8 +75,8 @@ def write_report(run: Path, make_figures: bool = True) -> Path:
     from ..plots.run import all_figures
 
     run = Path(run)
-    summary = json.loads((run / "summary.json").read_text())
-    record = json.loads((run / "run.json").read_text()) if (run / "run.json").is_file() else {}
+    summary = read_json(run / "summary.json")
+    record = read_json(run / "run.json") if (run / "run.json").is_file() else {}
     figures_dir = run / "figures"
     if make_figures and not any(figures_dir.glob("*.png")):
         all_figures(run)
@@ -99,8 +98,10 @@ def write_report(run: Path, make_figures: bool = True) -> Path:
         ("snowmps", summary.get("versions", {}).get("snowmps")),
     ]
     numbers = [
-        ("runout (largest front position)", _fmt(results.get("runout_m"), "m")),
-        ("front at the end", _fmt(final.get("front_m"), "m")),
+        ("runout (largest propagation distance, 99th percentile of the snow)",
+         _fmt(results.get("runout_m"), "m")),
+        ("propagation distance at the end", _fmt(final.get("front_m"), "m")),
+        ("leading edge at the end", _fmt(final.get("leading_edge_m"), "m")),
         ("peak speed", _fmt(results.get("peak_speed_m_s"), "m/s")),
         ("deposit volume", _fmt(rasters.get("deposit_volume_m3"), "m³")),
         ("deposit maximum depth", _fmt(rasters.get("deposit_max_depth_m"), "m")),
@@ -113,9 +114,9 @@ def write_report(run: Path, make_figures: bool = True) -> Path:
          _fmt(mb.get("initial_moving", 0) * m, "kg")),
         ("erodible cover at t = 0", mb.get("initial_erodible"),
          _fmt(mb.get("initial_erodible", 0) * m, "kg")),
-        ("deposited (moving → erodible)", mb.get("deposited_particles"),
+        ("deposition events (moving → erodible)", mb.get("deposited_particles"),
          _fmt(mb.get("deposited_mass_kg"), "kg")),
-        ("entrained (erodible → moving)", mb.get("entrained_particles"),
+        ("entrainment events (erodible → moving)", mb.get("entrained_particles"),
          _fmt(mb.get("entrained_mass_kg"), "kg")),
         ("removed (left the domain)", removed, _fmt(removed * m, "kg")),
         ("moving at the end", counts.get("moving"), _fmt(counts.get("moving", 0) * m, "kg")),
@@ -130,7 +131,9 @@ def write_report(run: Path, make_figures: bool = True) -> Path:
     order = ["propagation.png", "snapshots.png", "deposit.png", "obstacle_forces.png",
              "animation.gif"]
     images = [figures_dir / n for n in order if (figures_dir / n).is_file()]
-    images += sorted(p for p in figures_dir.glob("*.png") if p.name not in order)
+    # names starting with "." are temporary files of a write cut short (output/atomic.py)
+    images += sorted(p for p in figures_dir.glob("*.png")
+                     if p.name not in order and not p.name.startswith("."))
     raster_files = sorted(p.name for p in (run / "rasters").glob("*")) \
         if (run / "rasters").is_dir() else []
     command = " ".join(record.get("command") or summary.get("command") or [])

@@ -11,12 +11,12 @@ stacked and their across-slope axis exaggerated, which the panel titles say.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 
 from .run import _plt, _save, read_frame, snapshot_index
+from ..output.atomic import read_json
 
 
 def _deposit_at(run: Path, t: float, grid, spacing: float, dim: int):
@@ -50,12 +50,12 @@ def deposit_map(run: Path, out: Path | None = None, times=()) -> Path | None:
     pft = read_dem(str(rasters[0]).replace("_deposit.asc", "_pft.asc"))
     if dep.z.shape[0] < 2:  # a 2D run: a profile, not a map
         return None
-    summary = json.loads((run / "summary.json").read_text())
+    summary = read_json(run / "summary.json")
     spacing, dim = summary["model"]["spacing"], summary["model"]["dim"]
     panels = [(pft.z, "peak flow depth (m)"), (dep.z, "deposit depth at the end (m)")]
     for t in times or ():
         t_used, z = _deposit_at(run, float(t), dep, spacing, dim)
-        panels.append((z, f"deposit at t = {t_used:.2f} s (m)"))
+        panels.append((z, f"deposit at t = {t_used:.2f} s, volume per plan area (m)"))
     x0, x1, y0, y1 = dep.bounds
     long = (x1 - x0) > 4 * (y1 - y0)
     stretch = max(1.0, 0.15 * (x1 - x0) / (y1 - y0)) if long else 1.0
