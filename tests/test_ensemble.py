@@ -265,6 +265,15 @@ def test_rerun_recomputes_no_complete_member(local_run):
     assert "2 finished (2 complete from an earlier run, skipped), 1 failed" in stdout
     rc, report, _ = _run_cli(["report", str(out)])
     assert rc == 0 and "skipped" in report and "beyond the slope" in report
+    page = (out / "report.html").read_text()
+    assert "<h2>Members</h2>" in page and "<h2>Failed members</h2>" in page
+    assert "beyond the slope" in page and page.count("data:image/png;base64,") >= 3
+
+
+def test_ensemble_report_renders_in_a_headless_browser(local_run, render):
+    assert _run_cli(["report", str(local_run["out"])])[0] == 0
+    ok, total, sections = render(local_run["out"] / "report.html")
+    assert total >= 3 and ok == total and sections >= 4
 
 
 def _free_port() -> int:

@@ -2,10 +2,7 @@
 animation, and the HTML report checked in a real headless browser."""
 
 import json
-import os
 import re
-import shutil
-import subprocess
 
 import numpy as np
 import pytest
@@ -94,52 +91,20 @@ def test_compare_overlays_runs_and_animation_is_a_gif(stopping_run, tmp_path):
         assert im.n_frames >= 20  # one per snapshot (every 0.1 s of 2.5 s)
 
 
-def _browser():
-    for name in ("chromium", "chromium-browser", "google-chrome"):
-        if shutil.which(name):
-            return shutil.which(name)
-    return None
-
-
-HARNESS = """<!DOCTYPE html><html><head><title>pending</title></head><body>
-<iframe id="f" src="{page}" width="1200" height="900"></iframe><script>
-document.getElementById("f").onload = function () {{
-  var d = this.contentDocument, imgs = Array.prototype.slice.call(d.images);
-  var ok = imgs.filter(function (i) {{ return i.complete && i.naturalWidth > 0; }});
-  document.title = "IMAGES " + ok.length + "/" + imgs.length + " SECTIONS " +
-                   d.querySelectorAll("h2").length;
-}};</script></body></html>"""
-
-
-def _render(page):
-    """Load ``page`` in headless Chromium; (images rendered, images, sections)."""
-    harness = page.parent / f"harness-{page.stem}.html"
-    harness.write_text(HARNESS.format(page=page.name))
-    dom = subprocess.run([_browser(), "--headless", "--no-sandbox", "--disable-gpu",
-                          "--allow-file-access-from-files", "--virtual-time-budget=15000",
-                          "--dump-dom", harness.as_uri()], capture_output=True, text=True,
-                         timeout=120).stdout
-    found = re.search(r"<title>IMAGES (\d+)/(\d+) SECTIONS (\d+)</title>", dom)
-    assert found, dom[:500]
-    return tuple(int(g) for g in found.groups())
-
-
-@pytest.mark.skipif(_browser() is None and not os.environ.get("SNOWMPS_REQUIRE_BROWSER"),
-                    reason="no Chromium on this machine (apt-get install chromium)")
-def test_report_loads_in_a_headless_browser_with_every_image(stopping_run):
+def test_report_loads_in_a_headless_browser_with_every_image(stopping_run, render):
     page = stopping_run / "report.html"  # written by snowmps run
     assert main(["report", str(stopping_run)]) == 0
     text = page.read_text()
     for heading in ("Scenario", "Main numbers", "Mass balance", "Figures", "Repeat this run"):
         assert f"<h2>{heading}</h2>" in text
     assert "Moving + erodible + removed = initial snow: <b>yes</b>" in text
-    ok, total, sections = _render(page)
+    ok, total, sections = render(page)
     assert total >= 3 and ok == total and sections >= 5  # propagation, snapshots, animation
     # control: a broken image is seen as broken by the same check
     broken = page.with_name("broken.html")
     broken.write_text(re.sub(r'src="data:image/png;base64,[^"]{40}', 'src="data:image/png;base64,AAAA',
                              text, count=1))
-    ok, total2, _ = _render(broken)
+    ok, total2, _ = render(broken)
     assert total2 == total and ok == total - 1
 
 

@@ -78,6 +78,9 @@ def report_command(args) -> int:
     if "aggregate" not in rec or not (folder / "members.csv").is_file():
         aggregate(folder)  # an interrupted run: aggregate what is there
     print(report(folder))
+    from .report import write_html
+
+    print(f"wrote {write_html(folder)}", file=sys.stderr)
     return 0
 
 

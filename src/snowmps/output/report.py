@@ -55,7 +55,7 @@ def _image(path: Path, run: Path) -> str:
         src = f"data:{mime};base64,{base64.b64encode(path.read_bytes()).decode()}"
     else:
         src = html.escape(str(path.relative_to(run)))
-    caption = html.escape(CAPTIONS.get(path.name, path.stem))
+    caption = html.escape(CAPTIONS.get(path.name, path.stem.replace("_", " ")))
     return (f'<figure><img src="{src}" alt="{alt}"><figcaption>{caption}</figcaption>'
             "</figure>")
 
