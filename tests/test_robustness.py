@@ -175,3 +175,21 @@ def test_a_row_cut_short_is_dropped_on_resume(tmp_path):
     w.close()
     lines = (tmp_path / "t.csv").read_text().splitlines()
     assert [ln.split(",")[0] for ln in lines] == ["step", "1", "2", "3", "4"]
+
+
+def test_injected_nan_stops_the_run_naming_step_time_and_field(tmp_path):
+    case = _tank(end_time=0.05)
+
+    def poison(sim, info):
+        if sim.steps == 5:
+            sim.state.velocity[np.flatnonzero(sim.state.kind == Kind.MOVING)[3], 2] = np.nan
+
+    sim = Simulation(case, tmp_path, progress=False, callbacks=[poison],
+                     checkpoint_interval=0.002)
+    with pytest.raises(SimulationError, match=r"non-finite .*velocity.* at step 6, t = "):
+        sim.run()
+    assert json.loads((tmp_path / "summary.json").read_text())["status"].startswith(
+        "failed: non-finite")
+    # the last good checkpoint is kept and resumes (to the same failure: it is in the data)
+    ckpts = sorted((tmp_path / "checkpoints").glob("checkpoint_*.pkl"))
+    assert ckpts and int(ckpts[-1].stem.split("_")[1]) <= 5

@@ -302,6 +302,21 @@ class Simulation:
             self.removed_total["moving"] += n
         return n
 
+    def _step(self, dt: float):
+        """One step; a solver that chokes on non-finite input (pyamg and scipy raise
+        ValueError) becomes a SimulationError naming the step, the time and the field."""
+        try:
+            return step(self.state, self.model, self.work, dt)
+        except (ValueError, ArithmeticError, np.linalg.LinAlgError) as e:
+            bad = [name for name in ("position", "velocity", "pressure")
+                   if not np.isfinite(getattr(self.state, name)).all()]
+            where = f"at step {self.steps + 1}, t = {self.time + dt:.6g} s (dt = {dt:.3g} s)"
+            if bad:
+                raise SimulationError(f"non-finite {', '.join(bad)} {where}; the last "
+                                      "checkpoint is kept") from None
+            raise SimulationError(f"the step failed {where}: {e}; the last checkpoint is "
+                                  "kept") from None
+
     def _check_finite(self, info) -> None:
         bad = []
         for name in ("position", "velocity", "pressure"):
@@ -422,7 +437,7 @@ class Simulation:
                                   self.end_time - self.time)
                 t_step = time.perf_counter()
                 speed_before = max_speed(self.state)
-                info = step(self.state, self.model, self.work, dt)
+                info = self._step(dt)
                 self.time += dt
                 self.steps += 1
                 for k, v in info.seconds.items():
