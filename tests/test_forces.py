@@ -45,6 +45,10 @@ def test_runs_with_obstacles_write_forces(tmp_path):
     rows = list(csv.DictReader(open(out / "obstacle_forces.csv")))
     assert rows and {r["obstacle"] for r in rows} == {"stakes"}
     assert (out / "figures" / "obstacle_forces.png").stat().st_size > 5_000
+    table = list(csv.DictReader(open(out / "figures" / "obstacles.csv")))
+    assert [r["obstacle"] for r in table] == ["stakes"]
+    peak = max(float(r["F_N"]) for r in rows)
+    assert float(table[0]["peak_force_N"]) == pytest.approx(peak, rel=1e-5)
     assert (out / "figures" / "deposit.png").stat().st_size > 5_000
     before = (out / "figures" / "deposit.png").stat().st_size
     assert main(["plot", str(out), "deposit", "--times", "0.01", "0.02"]) == 0

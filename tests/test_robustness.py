@@ -193,3 +193,21 @@ def test_injected_nan_stops_the_run_naming_step_time_and_field(tmp_path):
     # the last good checkpoint is kept and resumes (to the same failure: it is in the data)
     ckpts = sorted((tmp_path / "checkpoints").glob("checkpoint_*.pkl"))
     assert ckpts and int(ckpts[-1].stem.split("_")[1]) <= 5
+
+
+def test_no_leak_through_the_floor_at_a_20_m_s_impact():
+    """A water slab thrown at the floor at 20 m/s (2D, l0 = 1 cm): no particle gets below the
+    wall surface. (This is why the denser wall layout of the paper's Fig. 3 is not built:
+    the four-layer walls with collision handling do not leak; docs/scenarios.md.)"""
+    case = hydrostatic(dim=2, spacing=0.01, height=0.1, width=0.3, end_time=0.02,
+                       freeboard=30)
+    st = case.state
+    fluid = st.kind == Kind.MOVING
+    st.position[fluid, 2] += 0.05
+    st.velocity[fluid, 2] = -20.0
+    sim = Simulation(case, None, progress=False)
+    sim.run()
+    z = st.position[st.kind == Kind.MOVING, 2]
+    assert len(z) == fluid.sum() and sim.removed_total["moving"] == 0
+    assert z.min() > 0.0  # the floor's surface is z = 0
+    assert sim.peak_speed >= 20.0

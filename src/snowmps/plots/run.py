@@ -152,7 +152,20 @@ def forces(run: Path, out: Path | None = None) -> Path | None:
     a2.legend(fontsize=8)
     _save(fig, out / "obstacle_forces.png")
     plt.close(fig)
+    _obstacle_table(Path(run), out)
     return out / "obstacle_forces.png"
+
+
+def _obstacle_table(run: Path, out: Path) -> None:
+    """``figures/obstacles.csv``: per obstacle the run's peak force and pressure and the snow
+    retained upstream of it / passed beyond it at the end (summary.json ``obstacles``)."""
+    from ..output.atomic import read_json
+
+    obstacles = (read_json(run / "summary.json").get("obstacles") or {})
+    keys = ("peak_force_N", "peak_pressure_Pa", "retained_mass_kg", "passed_mass_kg", "face_m")
+    write_table(out / "obstacles.csv", ["obstacle", *keys],
+                [[name, *(f"{o.get(k, float('nan')):.6g}" for k in keys)]
+                 for name, o in obstacles.items()])
 
 
 FIGURES = ("propagation", "snapshots", "forces", "deposit", "animation")
