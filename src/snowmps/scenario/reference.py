@@ -47,7 +47,7 @@ def markdown() -> str:
              "do not edit by hand. Unknown keys are errors. Lengths in metres, angles in "
              "degrees, times in seconds (the unit is in each name).", ""]
     for title, model in SECTIONS:
-        lines += [f"## {title}", "", (model.__doc__ or "").strip().replace("\n", " "), "",
+        lines += [f"## {title}", "", " ".join((model.__doc__ or "").split()), "",
                   "| key | type | default | valid | meaning |", "|---|---|---|---|---|"]
         for name, info in model.model_fields.items():
             default = "required" if info.is_required() else repr(info.get_default(
