@@ -173,8 +173,10 @@ def _set_path(data: dict, path: str, value) -> None:
 
 
 def _absolute_paths(data: dict, folder: Path) -> None:
-    """Data paths (terrain.path, release.N.path) relative to ``folder`` -> absolute."""
-    items = [data.get("terrain") or {}] + list(data.get("release") or [])
+    """Data paths (terrain.path, release.N.path, obstacles.N.path) relative to ``folder`` ->
+    absolute."""
+    items = ([data.get("terrain") or {}] + list(data.get("release") or [])
+             + list(data.get("obstacles") or []))
     for item in items:
         if isinstance(item, dict) and isinstance(item.get("path"), str):
             item["path"] = str(resolve_path(item["path"], folder).resolve())

@@ -2,7 +2,7 @@
 
 Frames: x runs down the chute (horizontal), y across, z up; gravity is vertical. Releases are
 blocks lying on the slope, covers lie on the bed normal to it, obstacles stand on the flat
-runout (docs/scenarios.md).
+runout or on the DEM's terrain, displacing its wall particles (docs/scenarios.md).
 """
 
 from __future__ import annotations
@@ -21,7 +21,8 @@ from ..physics.rheology import Rheology
 from ..state import Kind, ParticleState
 from .chute import _across, chute_profile, chute_walls
 from .load import ScenarioError
-from .obstacles import BUILDERS
+from .ground import ChuteGround, DemGround
+from .obstacles import BUILDERS, PLACED_ON_CHUTE, overlaps, place
 from .resources import BYTES_PER_PARTICLE, available_memory, check_memory
 from .schema import Scenario
 
@@ -90,7 +91,7 @@ def resolved(sc: Scenario, base_dir: Path | None) -> dict:
     data = sc.model_dump(mode="json")
     if data["terrain"].get("path"):
         data["terrain"]["path"] = str(resolve_path(data["terrain"]["path"], base_dir).resolve())
-    for r in data["release"]:
+    for r in data["release"] + data["obstacles"]:
         if r.get("path"):
             r["path"] = str(resolve_path(r["path"], base_dir).resolve())
     return data
@@ -117,11 +118,20 @@ def build_case(sc: Scenario, base_dir: Path | None = None) -> Case:
 
     parts = []  # (positions, kinds, depths, tags)
     names = []
+    placed = []  # walls and meshes, with their bodies (obstacles.place)
     for k, o in enumerate(sc.obstacles):
-        if hasattr(o, "position_x_m") and not (x1 <= o.position_x_m < x_end):
-            raise ScenarioError(f"obstacles.{k} ({o.name}): position_x_m = {o.position_x_m:g} m "
-                                f"must be on the runout, in [{x1:.4g}, {x_end:.4g}) m")
-        p, kd, dp = BUILDERS[o.type](o, width, l0, dim, inner)
+        if o.type in PLACED_ON_CHUTE:
+            if dim == 2:
+                raise ScenarioError(f"obstacles.{k} ({o.name}): {o.type} obstacles need dim = 3")
+            placed.append(place(o, k, ChuteGround(width, x1, x_end, l0), l0, inner, layers,
+                                base_dir))
+            p, kd, dp = placed[-1].points, placed[-1].kind, placed[-1].depth
+        else:
+            if hasattr(o, "position_x_m") and not (x1 <= o.position_x_m < x_end):
+                raise ScenarioError(f"obstacles.{k} ({o.name}): position_x_m = "
+                                    f"{o.position_x_m:g} m must be on the runout, in "
+                                    f"[{x1:.4g}, {x_end:.4g}) m")
+            p, kd, dp = BUILDERS[o.type](o, width, l0, dim, inner)
         if len(p) == 0:
             raise ScenarioError(f"obstacles.{k} ({o.name}): smaller than one particle spacing "
                                 f"({l0} m); make it larger or the spacing finer")
@@ -136,12 +146,14 @@ def build_case(sc: Scenario, base_dir: Path | None = None) -> Case:
         cover = _across(profile_cover_2d(xs[1:-1], zs[1:-1], l0, c.thickness_m,
                                          (c.from_x_m, c.to_x_m)), width, l0, dim)
         if len(obstacle_pts):
-            cover = cover[_far_from(cover, obstacle_pts, 0.5 * l0)]
+            cover = cover[_far_from(cover, obstacle_pts, 0.5 * l0)
+                          & ~overlaps(cover, placed, l0)]
         if c.from_x_m <= l0 < c.to_x_m:
             lift = round(c.thickness_m / l0) * l0
 
     snow = np.vstack([_release(r, t, t.slope_deg, width, l0, dim, lift) for r in sc.release])
-    if len(obstacle_pts) and not _far_from(snow, obstacle_pts, 0.5 * l0).all():
+    if len(obstacle_pts) and not (_far_from(snow, obstacle_pts, 0.5 * l0).all()
+                                  and not overlaps(snow, placed, l0).any()):
         raise ScenarioError("release overlaps an obstacle; move the obstacle or the release")
     if len(snow) != thin_out(snow, 0.5 * l0).sum():
         raise ScenarioError("release areas overlap each other")
@@ -177,8 +189,6 @@ def _build_dem_case(sc: Scenario, base_dir: Path | None) -> Case:
 
     if sc.dim != 3:
         raise ScenarioError("dim: DEM terrain needs dim = 3")
-    if sc.obstacles:
-        raise ScenarioError("obstacles: obstacles on DEM terrain are not supported yet")
     model = build_model(sc)
     l0, t = sc.spacing_m, sc.terrain
     inner = inner_wall_layers_needed(model.radius_density)
@@ -192,6 +202,9 @@ def _build_dem_case(sc: Scenario, base_dir: Path | None) -> Case:
                                 f"[{bx0:g}, {bx1:g}] x [{by0:g}, {by1:g}] m")
         surface = tr.Surface(dem)
         walls, wall_kind, wall_depth = tr.terrain_walls(surface, t.extent_m, l0, layers, inner)
+        ground = DemGround(surface, t.extent_m, l0, layers, dem.crs)
+        placed = [place(o, k, ground, l0, inner, layers, base_dir)
+                  for k, o in enumerate(sc.obstacles)]
         gx, gy = tr.lattice_xy(t.extent_m, l0)
         cover = np.zeros((0, 3))
         cover_layers = 0
@@ -233,11 +246,24 @@ def _build_dem_case(sc: Scenario, base_dir: Path | None) -> Case:
         raise ScenarioError(str(e)) from None
     if len(cover) and len(snow):
         cover = cover[_far_from(cover, snow, 0.5 * l0)]
-    pos = np.vstack([snow, cover, walls])
+    for k, pl in enumerate(placed):  # obstacles displace terrain walls and cover, not snow
+        if overlaps(snow, [pl], l0).any():
+            raise ScenarioError(f"release overlaps an obstacle (obstacles.{k}, "
+                                f"{sc.obstacles[k].name}); move the obstacle or the release")
+    if placed:
+        free = ~overlaps(walls, placed, l0)
+        walls, wall_kind, wall_depth = walls[free], wall_kind[free], wall_depth[free]
+        cover = cover[~overlaps(cover, placed, l0)]
+    pos = np.vstack([snow, cover, walls] + [pl.points for pl in placed])
     kind = np.concatenate([np.full(len(snow), Kind.MOVING, np.int8),
-                           np.full(len(cover), Kind.ERODIBLE, np.int8), wall_kind])
-    depth = np.concatenate([np.zeros(len(snow) + len(cover)), wall_depth])
+                           np.full(len(cover), Kind.ERODIBLE, np.int8), wall_kind]
+                          + [pl.kind for pl in placed])
+    depth = np.concatenate([np.zeros(len(snow) + len(cover)), wall_depth]
+                           + [pl.depth for pl in placed])
     state = ParticleState.from_positions(pos, kind, depth)
+    state.tag = np.concatenate([np.full(len(snow) + len(cover) + len(walls), -1, np.int16)]
+                               + [np.full(len(pl.points), k, np.int16)
+                                  for k, pl in enumerate(placed)])
     # flow direction: down the fall line at the release's centre
     c = snow.mean(axis=0)
     n = surface.normal(np.array([c[0]]), np.array([c[1]]), l0)[0]
@@ -258,7 +284,8 @@ def _build_dem_case(sc: Scenario, base_dir: Path | None) -> Case:
                 end_time=sc.end_time_s, output_interval=sc.output.interval_s,
                 front_percentile=sc.output.front_percentile,
                 flow_direction=down, front_origin=float(c @ down), raster=(grid, cos),
-                parameters=dict(scenario=resolved(sc, base_dir), obstacles=[],
+                parameters=dict(scenario=resolved(sc, base_dir),
+                                obstacles=[o.name for o in sc.obstacles],
                                 wall_layers=layers, dem=str(t.path),
                                 dem_cellsize_m=dem.cellsize))
 

@@ -1,17 +1,29 @@
-"""Obstacle particles from parameters: stakes, notched boards, boxes (on the flat runout).
+"""Obstacle particles from parameters: stakes, notched boards, boxes on the chute's runout;
+and the solid obstacles placed over a ground (walls, meshes, boxes on a DEM).
 
-Obstacles are solid wall particles on the chute's lattice (x, y, z at (i + 1/2) l0 from the
-runout's bed z = 0): the outer ``inner`` layers (within inner l0 of the obstacle's surface)
-are inner-wall particles, the rest dummy walls. ``wall_depth`` is the distance to the surface
-(at least l0/2), for the mirrored no-slip condition. Every particle is tagged with the
-obstacle's index, so results can report the force on each named obstacle.
+Stakes, boards and boxes on the chute are solid wall particles on the chute's lattice (x, y,
+z at (i + 1/2) l0 from the runout's bed z = 0): the outer ``inner`` layers (within inner l0 of
+the obstacle's surface) are inner-wall particles, the rest dummy walls. ``wall_depth`` is the
+distance to the surface (at least l0/2), for the mirrored no-slip condition. Every particle is
+tagged with the obstacle's index, so results can report the force on each named obstacle.
+
+Walls (scenario/wall.py), meshes (scenario/mesh.py) and, on DEM terrain, boxes are filled over
+a ground (scenario/ground.py): the same kinds and depths, particles deeper than the wall
+layers left out, their bases reaching into a DEM's terrain; :func:`place` builds one and
+:func:`overlaps` says which other particles (terrain walls, cover, release) they displace.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
 import numpy as np
 
 from ..state import Kind
+from .ground import finish, levels
+from .load import ScenarioError
 
 
 def _grid(lo, hi, spacing, dim):
@@ -76,3 +88,118 @@ def box(o, width, spacing, dim, inner):
 
 
 BUILDERS = {"stakes": stakes, "board": board, "box": box}
+
+
+class BoxOnGround:
+    """A box on DEM terrain: x, y are map coordinates, z heights above the highest terrain
+    point under its footprint (the lattice columns inside it). ``lo_m[2] = 0`` stands on the
+    terrain and reaches down into it to the foundation depth (ground.py); ``lo_m[2] > 0``
+    floats that high above it."""
+
+    def __init__(self, o, ground, what):
+        if o.lo_m[2] < 0:
+            raise ScenarioError(f"{what}: lo_m[2] = {o.lo_m[2]:g}: on DEM terrain z is the "
+                                "height above the terrain; use 0 to stand on it")
+        self.lo, self.hi = np.asarray(o.lo_m, float), np.asarray(o.hi_m, float)
+        self.ground, self.what = ground, what
+        self.cols = ground.columns(self.lo[:2], self.hi[:2])
+        if not len(self.cols):
+            raise ScenarioError(f"{what}: smaller than one particle spacing ({ground.l0} m) "
+                                "in plan; make it larger or the spacing finer")
+        z0 = self.ground.elevation(self.cols, what).max()
+        self.bottom, self.top = z0 + self.lo[2], z0 + self.hi[2]
+        self.standing = self.lo[2] == 0
+
+    def _floor(self, xy):
+        if not self.standing:
+            return np.full(len(xy), self.bottom)
+        return self.ground.elevation(xy, self.what) - self.ground.foundation(xy)
+
+    def inside(self, points):
+        x, y, z = points.T
+        plan = (x >= self.lo[0]) & (x <= self.hi[0]) & (y >= self.lo[1]) & (y <= self.hi[1])
+        out = np.zeros(len(points), bool)
+        out[plan] = (z[plan] <= self.top) & (z[plan] >= self._floor(points[plan, :2]))
+        return out
+
+    def particles(self, l0, inner, layers):
+        col, z = levels(self._floor(self.cols), np.full(len(self.cols), self.top), l0)
+        pts = np.column_stack([self.cols[col], z])
+        x, y = pts[:, 0], pts[:, 1]
+        dist = [self.top - z, x - self.lo[0], self.hi[0] - x, y - self.lo[1], self.hi[1] - y]
+        if not self.standing:
+            dist.append(z - self.bottom)
+        return finish(pts, np.min(dist, axis=0), self.ground, l0, inner, layers, self.what)
+
+
+@dataclass(frozen=True)
+class Placed:
+    """A solid obstacle's particles and its body (for the particles it displaces)."""
+
+    points: np.ndarray
+    kind: np.ndarray
+    depth: np.ndarray
+    inside: Callable[[np.ndarray], np.ndarray]
+
+
+PLACED_ON_CHUTE = ("wall", "mesh")  # the chute's own builders (BUILDERS) do the rest
+
+
+def place(o, k, ground, l0, inner, layers, base_dir: Path | None) -> Placed:
+    """Obstacle ``k`` over ``ground``: a wall, a mesh, or (on a DEM) a box."""
+    from .mesh import MeshShape, read_stl
+
+    what = f"obstacles.{k} ({o.name})"
+    if o.type == "wall":
+        shape = _wall(o, k, ground, base_dir, what)
+    elif o.type == "mesh":
+        from .build import resolve_path
+
+        corners = read_stl(resolve_path(o.path, base_dir), f"obstacles.{k}.path", o.scale,
+                           o.offset_m)
+        shape = MeshShape(corners, ground, o.on_terrain, what)
+    elif o.type == "box":
+        shape = BoxOnGround(o, ground, what)
+    else:
+        raise ScenarioError(f"{what}: {o.type} obstacles stand across the lab chute's width; "
+                            "on DEM terrain use a wall, a box or a mesh")
+    p, kind, depth = shape.particles(l0, inner, layers)
+    return Placed(p, kind, depth, shape.inside)
+
+
+def _wall(o, k, ground, base_dir, what):
+    from .build import _check_crs, resolve_path
+    from .terrain import sidecar_crs
+    from .wall import Line, WallShape, check_vertices, read_line
+
+    if o.points_m is not None:
+        line = Line(np.asarray(o.points_m, float), None, None)
+        check_vertices(line.xy, f"obstacles.{k}.points_m")
+    else:
+        where = resolve_path(o.path, base_dir)
+        line = read_line(where, f"obstacles.{k}.path")
+        if ground.crs:
+            _check_crs(ground, sidecar_crs(where, f"obstacles.{k}.path"), where,
+                       f"obstacles.{k}.path")
+        if o.height_m is None and line.crest_z is None:
+            raise ScenarioError(f"obstacles.{k}.height_m: required, since {where.name} has no "
+                                "z (crest elevation)")
+    slope = line.slope_deg if line.slope_deg is not None else 90.0
+    up = o.upstream_slope_deg if o.upstream_slope_deg is not None else slope
+    down = o.downstream_slope_deg if o.downstream_slope_deg is not None else slope
+    return WallShape(line, o.height_m, o.crest_thickness_m, up, down, ground, what)
+
+
+def overlaps(points, placed: list[Placed], l0) -> np.ndarray:
+    """Which points lie in an obstacle's body or within l0/2 of one of its particles."""
+    from scipy.spatial import cKDTree
+
+    hit = np.zeros(len(points), bool)
+    for pl in placed:  # one pass per obstacle, vectorised over the points
+        lo, hi = pl.points.min(axis=0) - l0, pl.points.max(axis=0) + l0
+        near = np.flatnonzero(((points >= lo) & (points <= hi)).all(axis=1))
+        if not len(near):
+            continue
+        d, _ = cKDTree(pl.points).query(points[near], distance_upper_bound=0.5 * l0)
+        hit[near] |= (d < 0.5 * l0) | pl.inside(points[near])
+    return hit

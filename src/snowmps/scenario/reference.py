@@ -16,7 +16,9 @@ SECTIONS = [("(top level)", schema.Scenario), ("[snow]", schema.Snow),
             ("[[release]] type = \"polygon\"", schema.PolygonRelease), ("[cover]", schema.Cover),
             ("[[obstacles]] type = \"stakes\"", schema.Stakes),
             ("[[obstacles]] type = \"board\"", schema.Board),
-            ("[[obstacles]] type = \"box\"", schema.Box), ("[output]", schema.Output)]
+            ("[[obstacles]] type = \"box\"", schema.Box),
+            ("[[obstacles]] type = \"wall\"", schema.Wall),
+            ("[[obstacles]] type = \"mesh\"", schema.Mesh), ("[output]", schema.Output)]
 
 
 def _range(info) -> str:

@@ -184,7 +184,9 @@ class Board(Strict):
 
 
 class Box(Strict):
-    """An axis-aligned solid box (x, y, z in the chute's frame)."""
+    """An axis-aligned solid box. On the chute x, y, z are in the chute's frame. On DEM terrain
+    x, y are map coordinates and z heights above the highest terrain point under the box:
+    lo_m[2] = 0 stands on the terrain (its base reaches into it), lo_m[2] > 0 floats."""
 
     type: Literal["box"]
     name: str = Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_.-]+$")
@@ -198,7 +200,73 @@ class Box(Strict):
         return self
 
 
-Obstacle = Annotated[Union[Stakes, Board, Box], Field(discriminator="type")]
+class Wall(Strict):
+    """A wall or dam along a polyline in plan (the crest's centre line): a flat crest
+    crest_thickness_m wide, height_m above the terrain, faces falling from the crest's edges at
+    upstream_slope_deg (on the left of the line, walking from its first point to its last:
+    AvaFrame's convention) and downstream_slope_deg; square ends. On the chute x, y are the
+    chute's frame, the wall must stand on the runout and is clipped to the clear width."""
+
+    type: Literal["wall"]
+    name: str = Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_.-]+$")
+    points_m: list[list[float]] | None = Field(None, description="[[x, y], ...] of the crest's "
+                                               "centre line, at least 2 points")
+    path: str | None = Field(None, description="line shapefile (.shp) instead of points_m: "
+                             "a PolyLineZ's z is the crest elevation, a 'slope' attribute the "
+                             "faces' slope (AvaFrame's dam files)")
+    height_m: float | None = Field(None, gt=0, le=200, description="crest height above the "
+                                   "terrain on the line; needed with points_m; with path it "
+                                   "replaces the file's z")
+    crest_thickness_m: float = Field(gt=0, le=100, description="width of the flat crest "
+                                     "across the line")
+    upstream_slope_deg: float | None = Field(None, gt=0, le=90, description="left face, from "
+                                             "the horizontal; omitted: the file's 'slope', "
+                                             "else 90 (vertical)")
+    downstream_slope_deg: float | None = Field(None, gt=0, le=90, description="right face, "
+                                               "from the horizontal; omitted: the file's "
+                                               "'slope', else 90 (vertical)")
+
+    @model_validator(mode="after")
+    def _one_line(self):
+        import math
+
+        if (self.path is None) == (self.points_m is None):
+            raise ValueError("give exactly one of path and points_m")
+        if self.points_m is not None:
+            if len(self.points_m) < 2 or any(len(p) != 2 or not all(map(math.isfinite, p))
+                                             for p in self.points_m):
+                raise ValueError("points_m must be at least 2 [x, y] pairs of finite numbers")
+            if self.height_m is None:
+                raise ValueError("height_m is needed with points_m")
+        return self
+
+
+class Mesh(Strict):
+    """A solid from a closed (watertight) triangle mesh, an STL file (ASCII or binary): its
+    vertices scaled by scale about the origin, then shifted by offset_m, in the terrain's frame
+    (the chute's x, y, z, or a DEM's map coordinates and elevation)."""
+
+    type: Literal["mesh"]
+    name: str = Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_.-]+$")
+    path: str = Field(min_length=1, description="STL file, relative to the scenario file (or "
+                      "to the data folder)")
+    offset_m: list[float] = Field([0.0, 0.0, 0.0], min_length=3, max_length=3,
+                                  description="x, y, z added after scaling")
+    scale: float = Field(1.0, gt=0, le=1e4, description="factor on the file's coordinates "
+                         "(0.001 for a mesh in millimetres)")
+    on_terrain: bool = Field(False, description="drop the mesh vertically onto the terrain "
+                             "(the chute's bed) and fill under it, so no gap opens")
+
+    @model_validator(mode="after")
+    def _finite(self):
+        import math
+
+        if not all(map(math.isfinite, self.offset_m)):
+            raise ValueError("offset_m must be finite")
+        return self
+
+
+Obstacle = Annotated[Union[Stakes, Board, Box, Wall, Mesh], Field(discriminator="type")]
 
 
 class Output(Strict):
