@@ -1,0 +1,451 @@
+"""Walls and dams, STL meshes, and obstacles on DEM terrain (scenario/wall.py, mesh.py,
+ground.py, obstacles.py)."""
+
+import copy
+import json
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+from snowmps.cli import main
+from snowmps.scenario import ScenarioError, scenario_path
+from snowmps.scenario import terrain as tr
+from snowmps.scenario.build import build_case, summary
+from snowmps.scenario.load import load_scenario, parse_scenario
+from snowmps.scenario.mesh import closed_corners, inside_mesh, read_stl
+from snowmps.state import Kind
+
+DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "terrain"
+needs_data = pytest.mark.skipif(not DATA.is_dir(), reason="../shared/data not beside the repo")
+CHUTE = tomllib.loads(scenario_path("lab-slope-only").read_text())
+LAYERS, INNER = 4, 2  # wall layers and inner-wall layers at the default radii
+
+
+# --- test inputs, generated here rather than committed ------------------------------------
+
+def cube(lo, hi, rotate_deg=0.0):
+    """Triangle corners (12, 3, 3) of a box, optionally turned about its vertical axis."""
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    unit = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], float)
+    v = lo + unit * (hi - lo)  # corner 4x + 2y + z
+    if rotate_deg:
+        a = np.radians(rotate_deg)
+        c = 0.5 * (lo + hi)
+        r = np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1]])
+        v = c + (v - c) @ r.T
+    quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+    return v[np.array([t for a, b, c, d in quads for t in ((a, b, c), (a, c, d))])]
+
+
+def write_stl(path, corners, binary=False):
+    import meshio
+
+    points, inverse = np.unique(corners.reshape(-1, 3), axis=0, return_inverse=True)
+    meshio.write_points_cells(str(path), points, [("triangle", inverse.reshape(-1, 3))],
+                              file_format="stl", binary=binary)
+    return path
+
+
+def write_slope_dem(path, slope_deg=30.0, kink_x=40.0, nx=80, ny=40):
+    """1 m grid: a plane falling in +x at slope_deg down to x = kink_x, flat beyond."""
+    x = np.arange(nx) + 0.5
+    z = np.tile(np.maximum(kink_x - x, 0.0) * np.tan(np.radians(slope_deg)), (ny, 1))
+    head = f"ncols {nx}\nnrows {ny}\nxllcorner 0\nyllcorner 0\ncellsize 1\nNODATA_value -9999\n"
+    path.write_text(head + "\n".join(" ".join(f"{v:.6f}" for v in row) for row in z) + "\n")
+    return path
+
+
+def dem_scenario(dem, obstacles, spacing=0.5, release=None, extent=(2.0, 70.0, 2.0, 38.0),
+                 thickness=1.0):
+    rel = release or [[5, 15], [10, 15], [10, 25], [5, 25]]
+    return {"name": "t", "spacing_m": spacing, "end_time_s": 0.02,
+            "terrain": {"type": "dem", "path": str(dem), "extent_m": list(extent)},
+            "release": [{"type": "polygon", "coordinates_m": rel, "thickness_m": thickness}],
+            "obstacles": obstacles}
+
+
+def chute_scenario(obstacles, spacing=0.02, cover=None):
+    data = copy.deepcopy(CHUTE)
+    data["spacing_m"] = spacing
+    data["obstacles"] = obstacles
+    if cover:
+        data["cover"] = cover
+    return data
+
+
+def plan_distance(xy, line):
+    """Distance in plan from points to a polyline."""
+    best = np.full(len(xy), np.inf)
+    for a, b in zip(line[:-1], line[1:]):
+        t = np.clip((xy - a) @ (b - a) / ((b - a) @ (b - a)), 0, 1)
+        best = np.minimum(best, np.linalg.norm(xy - a - t[:, None] * (b - a), axis=1))
+    return best
+
+
+def no_close_pairs(state, l0, fraction=0.5):
+    return len(cKDTree(state.position).query_pairs(fraction * l0)) == 0
+
+
+# --- walls and dams -------------------------------------------------------------------------
+
+def test_wall_on_the_chute_lies_along_its_line_and_is_clipped_to_the_channel():
+    l0, height, crest = 0.02, 0.08, 0.04
+    line = np.array([[4.6, -0.05], [4.75, 0.35]])  # oblique, beyond both side walls
+    wall = {"type": "wall", "name": "deflector", "points_m": line.tolist(), "height_m": height,
+            "crest_thickness_m": crest}
+    case = build_case(parse_scenario(chute_scenario([wall], cover={"thickness_m": 0.04,
+                                                                     "from_x_m": 4.5})))
+    s = case.state
+    w = s.tag == 0
+    p = s.position[w]
+    assert summary(case)["obstacles"] == {"deflector": int(w.sum())} and w.sum() > 100
+    assert case.parameters["obstacles"] == ["deflector"]
+    # vertical faces: every particle within crest/2 + l0/2 of the line, on the runout, in the
+    # channel, from the bed up to the crest
+    assert plan_distance(p[:, :2], line).max() <= 0.5 * crest + 0.5 * l0 + 1e-9
+    assert (p[:, 1] > 0).all() and (p[:, 1] < 0.3).all() and p[:, 2].min() == pytest.approx(0.01)
+    assert abs(p[:, 2].max() + 0.5 * l0 - height) <= l0
+    assert set(np.unique(s.kind[w])) <= {Kind.INNER_WALL, Kind.DUMMY_WALL}
+    assert (s.wall_depth[w] >= 0.5 * l0 - 1e-12).all()
+    # the cover under the wall is gone, the rest remains; nothing closer than l0/2
+    cover = s.position[s.kind == Kind.ERODIBLE]
+    assert len(cover) and cKDTree(p).query(cover)[0].min() >= 0.5 * l0
+    assert no_close_pairs(s, l0)
+
+
+def test_dam_faces_and_depths_follow_the_cross_section():
+    """A straight dam across the chute, a 45 deg upstream face (left of the line, up the
+    chute) and a vertical downstream face: the foot upstream lies H / tan 45 from the crest,
+    and each particle's depth is the distance to the nearest face."""
+    l0, h, crest, x0 = 0.02, 0.1, 0.04, 4.8
+    dam = {"type": "wall", "name": "dam", "points_m": [[x0, 0.0], [x0, 0.3]], "height_m": h,
+           "crest_thickness_m": crest, "upstream_slope_deg": 45.0}
+    s = build_case(parse_scenario(chute_scenario([dam]))).state
+    w = s.tag == 0
+    x, z = s.position[w, 0], s.position[w, 2]
+    c = 0.5 * crest
+    assert x.max() < x0 + c and x.max() > x0 + c - l0  # vertical downstream face
+    assert x.min() == pytest.approx(x0 - c - h, abs=l0)  # upstream foot
+    # inside the trapezoid: under the crest and under the 45 deg face
+    assert (z <= h - np.maximum(x0 - c - x, 0) + 1e-9).all()
+    exact = np.min([h - z, (x0 + c) - x, ((h - z) - (x0 - c - x)) / np.sqrt(2)], axis=0)
+    assert np.allclose(s.wall_depth[w], np.maximum(exact, 0.5 * l0))
+    inner = s.kind[w] == Kind.INNER_WALL
+    assert (inner == (exact < INNER * l0)).all()
+    assert exact.max() < LAYERS * l0  # deeper particles left out
+
+
+@needs_data
+def test_avaframe_dam_shapefile_on_the_dem():
+    """DAM/dam.shp: PolyLineZ, z = crest elevation (AvaFrame: terrain + dam height), slope 60.
+    Under its first vertex the terrain is at 238 m, the crest at 147.5 m: that part of the
+    line is under the ground and has no dam; at its end the crest stands ~10 m above it."""
+    import shapefile
+
+    l0 = 2.0
+    shp = DATA / "avaframe-testCom1DFA/DAM/dam.shp"
+    line = shapefile.Reader(str(shp)).shapes()[0]
+    xy, zc = np.asarray(line.points), np.asarray(line.z)
+    data = {"name": "t", "spacing_m": l0, "end_time_s": 0.02,
+            "terrain": {"type": "dem", "path": str(DATA / "avaframe-testCom1DFA/DEM_PF_Topo.asc"),
+                        "extent_m": [2880, 3520, -4110, -3940]},
+            "release": [{"type": "polygon",
+                         "path": str(DATA / "avaframe-testCom1DFA/REL/relParabola.shp")}],
+            "cover": {"thickness_m": 2.0},
+            "obstacles": [{"type": "wall", "name": "dam", "path": str(shp),
+                           "crest_thickness_m": 4.0}]}
+    case = build_case(parse_scenario(data))
+    s = case.state
+    w = s.tag == 0
+    p = s.position[w]
+    surface = tr.Surface(tr.read_dem(DATA / "avaframe-testCom1DFA/DEM_PF_Topo.asc"))
+    ground = surface.elevation(p[:, 0], p[:, 1])
+    assert case.parameters["obstacles"] == ["dam"] and w.sum() > 1000
+    # along the line, within its foot: crest 2 m + 60 deg faces of at most ~11 m height
+    d = plan_distance(p[:, :2], xy)
+    assert d.max() <= 2.0 + 11.0 / np.tan(np.radians(60)) + l0
+    # only where the crest is above the ground (x > ~3357 m); at the end of the line the top
+    # particle under the crest is within l0 of the file's crest elevation, 138.0 m
+    assert p[:, 0].min() > 3340
+    end = (np.hypot(*(p[:, :2] - xy[-1]).T) < 3.0) & (d < 2.0)
+    assert abs(p[end, 2].max() + 0.5 * l0 - zc[-1]) <= l0
+    # in every column within the crest the top particle is within l0 of the file's crest
+    # elevation (interpolated along the line), and never above it
+    columns, which = np.unique(p[:, :2], axis=0, return_inverse=True)
+    which = which.reshape(-1)
+    top, low = np.full(len(columns), -np.inf), np.full(len(columns), np.inf)
+    np.maximum.at(top, which, p[:, 2])
+    np.minimum.at(low, which, p[:, 2])
+    arclength = np.concatenate([[0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
+    crest = np.interp(_arclength_on(columns, xy), arclength, zc)
+    on_crest = plan_distance(columns, xy) < 2.0
+    assert on_crest.sum() > 50
+    assert (np.abs(top + 0.5 * l0 - crest)[on_crest] <= l0).all()
+    assert (top <= crest + 1e-9)[on_crest].all()
+    # every column reaches the wall-layer depth under the terrain: no gap under the dam
+    g = surface.elevation(columns[:, 0], columns[:, 1])
+    nz = surface.normal(columns[:, 0], columns[:, 1], 0.5 * l0)[:, 2]
+    depth_of_base = (g - low) * nz
+    assert (depth_of_base >= (LAYERS - 1) * l0).all() and (depth_of_base < LAYERS * l0).all()
+    # nothing overlaps: terrain walls and cover under the dam are gone, the snow is far
+    assert no_close_pairs(s, l0)
+    others = s.position[~w]
+    assert cKDTree(p).query(others)[0].min() >= 0.5 * l0
+    assert (s.kind == Kind.ERODIBLE).sum() > 0
+
+
+def _arclength_on(xy, line):
+    seg = np.diff(line, axis=0)
+    length = np.hypot(seg[:, 0], seg[:, 1])
+    best, s = np.full(len(xy), np.inf), np.zeros(len(xy))
+    for a, t, l, s0 in zip(line[:-1], seg / length[:, None], length,
+                           np.concatenate([[0], np.cumsum(length)])):
+        u = np.clip((xy - a) @ t, 0, l)
+        d = np.linalg.norm(xy - a - u[:, None] * t, axis=1)
+        better = d < best
+        best[better], s[better] = d[better], s0 + u[better]
+    return s
+
+
+def test_wall_on_a_dem_stands_on_the_terrain(tmp_path):
+    dem = write_slope_dem(tmp_path / "slope.asc")
+    l0, h = 0.5, 2.0
+    wall = {"type": "wall", "name": "w", "points_m": [[45, 10], [45, 30]], "height_m": h,
+            "crest_thickness_m": 1.0}
+    case = build_case(parse_scenario(dem_scenario(dem, [wall])))
+    s = case.state
+    p = s.position[s.tag == 0]
+    assert (np.abs(p[:, 0] - 45) <= 0.5 + 0.5 * l0).all()
+    assert p[:, 1].min() > 10 and p[:, 1].max() < 30
+    assert abs(p[:, 2].max() + 0.5 * l0 - h) <= l0  # flat ground there: z = 0
+    assert p[:, 2].min() == pytest.approx(-(LAYERS - 0.5) * l0)
+    assert no_close_pairs(s, l0)
+
+
+def test_wall_errors_name_the_field(tmp_path):
+    base = chute_scenario([])
+    for obstacle, field in [
+        ({"type": "wall", "name": "w", "points_m": [[4.6, 0]], "height_m": 0.1,
+          "crest_thickness_m": 0.02}, "points_m"),
+        ({"type": "wall", "name": "w", "points_m": [[4.6, 0], [4.6, 0.3]],
+          "crest_thickness_m": 0.02}, "height_m"),
+        ({"type": "wall", "name": "w", "points_m": [[4.6, 0], [4.6, 0.3]], "path": "a.shp",
+          "height_m": 0.1, "crest_thickness_m": 0.02}, "path and points_m"),
+        ({"type": "wall", "name": "w", "points_m": [[4.6, 0], [4.6, 0.3]], "height_m": 0.1},
+         "obstacles.0.crest_thickness_m"),
+        ({"type": "wall", "name": "w", "points_m": [[4.6, 0], [4.6, 0.3]], "height_m": 0.1,
+          "crest_thickness_m": 0.02, "upstream_slope_deg": 95}, "obstacles.0.upstream_slope_deg"),
+        ({"type": "mesh", "name": "m", "path": "a.stl", "scale": -1}, "obstacles.0.scale"),
+        ({"type": "mesh", "name": "m", "path": "a.stl", "offset_m": [0, 0]},
+         "obstacles.0.offset_m"),
+    ]:
+        with pytest.raises(ScenarioError, match=field) as e:
+            parse_scenario({**base, "obstacles": [obstacle]}, "f.toml")
+        assert "\n" not in str(e.value)
+    # build errors: off the runout, 2D, a line file without z and without height_m
+    off = {"type": "wall", "name": "w", "points_m": [[3.0, 0], [3.0, 0.3]], "height_m": 0.1,
+           "crest_thickness_m": 0.02}
+    with pytest.raises(ScenarioError, match=r"obstacles.0 \(w\).*must stand on the runout"):
+        build_case(parse_scenario(chute_scenario([off])))
+    with pytest.raises(ScenarioError, match="need dim = 3"):
+        build_case(parse_scenario({**chute_scenario([{**off, "points_m": [[4.6, 0], [4.6, 1]]}]),
+                                   "dim": 2}))
+    import shapefile
+
+    with shapefile.Writer(str(tmp_path / "flat"), shapeType=shapefile.POLYLINE) as wr:
+        wr.field("id", "N")
+        wr.line([[[4.6, 0.0], [4.6, 0.3]]])
+        wr.record(1)
+    nz = {"type": "wall", "name": "w", "path": str(tmp_path / "flat.shp"),
+          "crest_thickness_m": 0.02}
+    with pytest.raises(ScenarioError, match=r"obstacles.0.height_m: required.*no z"):
+        build_case(parse_scenario(chute_scenario([nz])))
+    # with height_m the same file builds a wall across the chute
+    s = build_case(parse_scenario(chute_scenario([{**nz, "height_m": 0.06}]))).state
+    assert (s.tag == 0).sum() > 0
+
+
+# --- STL meshes -------------------------------------------------------------------------
+
+def test_inside_test_of_a_turned_cube_matches_the_exact_cube(tmp_path, rng):
+    corners = read_stl(write_stl(tmp_path / "c.stl", cube([0, 0, 0], [1, 1, 1], 30.0),
+                                 binary=True), "obstacles.0.path")
+    pts = rng.uniform(-0.5, 1.5, (20000, 3))
+    a = np.radians(30.0)
+    local = (pts - 0.5) @ np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0],
+                                    [0, 0, 1]])
+    exact = (np.abs(local) <= 0.5).all(axis=1)
+    assert (inside_mesh(corners, pts, 0.1) == exact).all()
+    # lattice columns through the cube's face diagonals (x = y) count each crossing once
+    axis = (np.arange(10) + 0.5) / 10
+    grid = np.array(np.meshgrid(axis, axis, axis, indexing="ij")).reshape(3, -1).T
+    straight = read_stl(write_stl(tmp_path / "s.stl", cube([0, 0, 0], [1, 1, 1])), "p")
+    assert inside_mesh(straight, grid, 0.1).all()
+
+
+def test_stl_cube_is_filled_by_the_layer_rule(tmp_path):
+    """A 0.2 m cube on the runout at l0 = 0.02: 1000 lattice cells; particles at least
+    LAYERS l0 from the five exposed faces are left out (the bottom stands on the bed)."""
+    l0, side, lo = 0.02, 0.2, np.array([4.6, 0.04, 0.0])
+    stl = write_stl(tmp_path / "cube.stl", cube([0, 0, 0], [side] * 3))
+    mesh = {"type": "mesh", "name": "cube", "path": str(stl), "offset_m": lo.tolist()}
+    s = build_case(parse_scenario(chute_scenario([mesh]))).state
+    m = s.tag == 0
+    p = s.position[m]
+    n = round(side / l0)
+    axis = (np.arange(n) + 0.5) * l0
+    cells = np.array(np.meshgrid(axis, axis, axis, indexing="ij")).reshape(3, -1).T + lo
+    hi = lo + side
+
+    def depth(q):
+        return np.min([q[:, 0] - lo[0], hi[0] - q[:, 0], q[:, 1] - lo[1], hi[1] - q[:, 1],
+                       hi[2] - q[:, 2]], axis=0)
+
+    expected = cells[depth(cells) < LAYERS * l0]
+    assert len(cells) == pytest.approx(side**3 / l0**3) and len(cells) == 1000
+    assert m.sum() == len(expected) == 976  # volume / l0^3 less the 2 x 2 x 6 core
+    assert cKDTree(p).query(expected)[0].max() < 1e-9
+    exact = depth(p)
+    assert np.abs(s.wall_depth[m] - exact).max() < 0.05 * l0  # samples every l0/4
+    assert ((s.kind[m] == Kind.INNER_WALL) == (exact < INNER * l0)).all()
+    assert (s.kind[m] == Kind.DUMMY_WALL).sum() > 0
+    assert no_close_pairs(s, l0)
+
+
+def test_turned_cube_particle_count_is_its_volume(tmp_path):
+    """Turned by 30 deg its side faces cut the lattice anywhere: the particles are exactly
+    the lattice points inside the exact cube (8 l0 wide, so no core is left out), their
+    number about its volume / l0^3."""
+    l0, side = 0.02, 0.16
+    c = np.array([4.8, 0.15, 0.5 * side])
+    stl = write_stl(tmp_path / "t.stl", cube(c - 0.5 * side, c + 0.5 * side, 30.0))
+    s = build_case(parse_scenario(chute_scenario([{"type": "mesh", "name": "t",
+                                                   "path": str(stl)}]))).state
+    p = s.position[s.tag == 0]
+    a = np.radians(30.0)
+    turn = np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1]])
+    axis = (np.arange(-10, 10) + 0.5) * l0
+    lattice = np.array(np.meshgrid(4.8 + axis, 0.15 + axis - 0.01, axis + 0.08,
+                                   indexing="ij")).reshape(3, -1).T
+    lattice = lattice[lattice[:, 2] > 0]
+    inside = (np.abs((lattice - c) @ turn) <= 0.5 * side).all(axis=1)
+    assert len(p) == inside.sum() and cKDTree(p).query(lattice[inside])[0].max() < 1e-9
+    assert len(p) == pytest.approx((side / l0) ** 3, rel=0.05)
+    local = (p - c) @ turn
+    exact = np.min(np.concatenate([0.5 * side - np.abs(local[:, :2]),
+                                   0.5 * side - local[:, 2:]], axis=1), axis=1)
+    assert np.abs(s.wall_depth[s.tag == 0] - np.maximum(exact, 0.5 * l0)).max() < 0.05 * l0
+
+
+def test_open_or_unreadable_mesh_is_a_clear_error(tmp_path):
+    corners = cube([0, 0, 0], [0.1, 0.1, 0.1])
+    stl = write_stl(tmp_path / "open.stl", corners[:-1])  # one triangle missing: a hole
+    mesh = {"type": "mesh", "name": "m", "path": str(stl), "offset_m": [4.6, 0.1, 0.0]}
+    with pytest.raises(ScenarioError, match=r"obstacles.0.path: open.stl: the mesh is not "
+                                            r"closed \(watertight\): 3 edge"):
+        build_case(parse_scenario(chute_scenario([mesh])))
+    (tmp_path / "junk.stl").write_bytes(b"\x00\x01 not an stl")
+    with pytest.raises(ScenarioError, match="obstacles.0.path: junk.stl"):
+        build_case(parse_scenario(chute_scenario([{**mesh, "path": str(tmp_path / "junk.stl")}])))
+    with pytest.raises(ScenarioError, match="obstacles.0.path.*not found"):
+        build_case(parse_scenario(chute_scenario([{**mesh, "path": str(tmp_path / "no.stl")}])))
+    # two cubes sharing an edge still close the surface (every edge in an even number)
+    two = np.vstack([corners, cube([0.1, 0.1, 0], [0.2, 0.2, 0.1])])
+    points, inv = np.unique(two.reshape(-1, 3), axis=0, return_inverse=True)
+    assert closed_corners(points, inv.reshape(-1, 3), "x").shape == (24, 3, 3)
+
+
+def test_mesh_dropped_onto_a_slope_matches_a_box(tmp_path):
+    """A cube mesh with on_terrain and a box of the same plan on a 30 deg DEM slope: both
+    rest on the highest ground under them, reach down to the wall-layer depth, and give the
+    same particles; their depths agree within the mesh's sampling."""
+    dem = write_slope_dem(tmp_path / "slope.asc")
+    stl = write_stl(tmp_path / "cube.stl", cube([0, 0, 0], [3, 3, 3]))
+    l0 = 0.5
+    mesh = {"type": "mesh", "name": "m", "path": "cube.stl", "offset_m": [30.0, 18.0, -50.0],
+            "on_terrain": True}
+    box = {"type": "box", "name": "b", "lo_m": [30, 18, 0], "hi_m": [33, 21, 3]}
+    toml = tmp_path / "m.toml"  # the mesh's path relative to the scenario file
+    scenario = dem_scenario(dem, [mesh])
+    import tomli_w
+
+    toml.write_text(tomli_w.dumps(scenario))
+    a = build_case(load_scenario(str(toml)), tmp_path).state
+    b = build_case(parse_scenario(dem_scenario(dem, [box]))).state
+    pa, pb = a.position[a.tag == 0], b.position[b.tag == 0]
+    oa, ob = np.lexsort(pa.T[::-1]), np.lexsort(pb.T[::-1])
+    assert np.array_equal(pa[oa], pb[ob])
+    assert np.abs(a.wall_depth[a.tag == 0][oa] - b.wall_depth[b.tag == 0][ob]).max() < 0.1 * l0
+    surface = tr.Surface(tr.read_dem(dem))
+    z_high = surface.elevation(np.array([30.25]), np.array([19.0]))[0]  # uphill edge
+    assert abs(pa[:, 2].max() + 0.5 * l0 - (z_high + 3.0)) <= l0
+    under = (surface.elevation(pa[:, 0], pa[:, 1]) - pa[:, 2]) * np.cos(np.radians(30))
+    assert under.max() == pytest.approx((LAYERS - 0.5) * l0, abs=0.5 * l0)
+    assert no_close_pairs(a, l0, 0.45)
+
+
+# --- obstacles on DEM terrain ----------------------------------------------------------------
+
+def test_dem_obstacle_errors(tmp_path):
+    dem = write_slope_dem(tmp_path / "slope.asc")
+    box = {"type": "box", "name": "b", "lo_m": [6, 18, 0], "hi_m": [8, 21, 2]}
+    with pytest.raises(ScenarioError, match=r"release overlaps an obstacle \(obstacles.0, b\)"):
+        build_case(parse_scenario(dem_scenario(dem, [box])))
+    stakes = {"type": "stakes", "name": "s", "position_x_m": 30, "diameter_m": 0.5,
+              "gap_m": 0.5, "height_m": 1}
+    with pytest.raises(ScenarioError, match="stakes obstacles stand across the lab chute"):
+        build_case(parse_scenario(dem_scenario(dem, [stakes])))
+    far = {**box, "lo_m": [60, 18, 0], "hi_m": [75, 21, 2]}
+    with pytest.raises(ScenarioError, match="outside terrain.extent_m"):
+        build_case(parse_scenario(dem_scenario(dem, [far])))
+    with pytest.raises(ScenarioError, match=r"lo_m\[2\]"):
+        build_case(parse_scenario(dem_scenario(dem, [{**box, "lo_m": [30, 18, -1],
+                                                           "hi_m": [32, 20, 2]}])))
+
+
+def test_obstacles_on_a_dem_run_and_report_their_forces(tmp_path):
+    """A 2 m block of snow against a wall on the flat foot of a DEM slope, a mesh up the
+    slope: a few steps through 'snowmps run'. The force on the wall points down the x axis,
+    away from the snow, and is below the hydrostatic force of the block at rest (its
+    collapse has begun; 4 layers resolve it coarsely)."""
+    import csv
+
+    import tomli_w
+
+    dem = write_slope_dem(tmp_path / "slope.asc")
+    write_stl(tmp_path / "cube.stl", cube([0, 0, 0], [2, 2, 2]))
+    wall = {"type": "wall", "name": "wall", "points_m": [[50, 12], [50, 22]], "height_m": 3.0,
+            "crest_thickness_m": 1.0}
+    mesh = {"type": "mesh", "name": "cube", "path": "cube.stl", "offset_m": [33, 16, 0],
+            "on_terrain": True}
+    # the block ends l0/2 before the wall's face at x = 49.5: the lattice continues into it
+    block = [[45, 13], [49.3, 13], [49.3, 21], [45, 21]]
+    data = dem_scenario("slope.asc", [wall, mesh], release=block, thickness=2.0,
+                        extent=(30.0, 60.0, 10.0, 24.0))
+    (tmp_path / "s.toml").write_text(tomli_w.dumps(data))
+    out = tmp_path / "run"
+    assert main(["run", str(tmp_path / "s.toml"), "--end-time", "0.03", "--out", str(out),
+                 "--quiet", "--no-figures"]) == 0
+    result = json.loads((out / "summary.json").read_text())["obstacles"]
+    assert set(result) == {"wall", "cube"}
+    assert result["wall"]["peak_force_N"] > 0 and result["cube"]["peak_force_N"] == 0
+    rows = list(csv.DictReader(open(out / "obstacle_forces.csv")))
+    assert {r["obstacle"] for r in rows} == {"wall", "cube"}
+    last = [r for r in rows if r["obstacle"] == "wall"][-1]
+    fx, fy, fz = (float(last[k]) for k in ("Fx_N", "Fy_N", "Fz_N"))
+    hydrostatic = 0.5 * 200.0 * 9.81 * 2.0**2 * 8.0  # rho g H^2 / 2 over the block's width
+    assert 0.1 * hydrostatic < fx < hydrostatic and abs(fy) < 1e-3 * fx and abs(fz) < fx
+
+
+@needs_data
+def test_builtin_dam_scenario_builds(monkeypatch):
+    monkeypatch.chdir(Path(__file__).resolve().parents[1])
+    sc = load_scenario("field-parabola-dam")
+    case = build_case(sc, scenario_path("field-parabola-dam").parent)
+    s = summary(case)
+    assert s["obstacles"]["dam"] > 1000 and s["counts"]["moving"] > 0
+    recorded = case.parameters["scenario"]["obstacles"][0]["path"]
+    assert Path(recorded).is_absolute() and Path(recorded).is_file()
