@@ -36,7 +36,7 @@ def _axis(lo, hi, origin, l0):
     return origin + (np.arange(i0, i1 + 1) + 0.5) * l0
 
 
-def _columns(xs, ys):
+def grid_columns(xs, ys):
     """The (x, y) of a grid of columns, x-major (the grid's shape is (len(xs), len(ys)))."""
     gx, gy = np.meshgrid(xs, ys, indexing="ij")
     return np.column_stack([gx.ravel(), gy.ravel()])
@@ -63,7 +63,7 @@ class ChuteGround:
         return _axis(lo[0], hi[0], 0.0, self.l0), _axis(lo[1], hi[1], 0.0, self.l0)
 
     def columns(self, lo, hi):
-        return _columns(*self.axes(lo, hi))
+        return grid_columns(*self.axes(lo, hi))
 
     def elevation(self, xy, what):
         return np.zeros(len(xy))
@@ -102,7 +102,7 @@ class DemGround:
         return _axis(lo[0], hi[0], xmin, self.l0), _axis(lo[1], hi[1], ymin, self.l0)
 
     def columns(self, lo, hi):
-        return _columns(*self.axes(lo, hi))
+        return grid_columns(*self.axes(lo, hi))
 
     def elevation(self, xy, what):
         z = self.surface.elevation(xy[:, 0], xy[:, 1])

@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .ground import _columns, finish, levels
+from .ground import finish, grid_columns, levels
 from .load import ScenarioError
 
 # the columns' shift, in cells: an irrational direction, tiny against a cell
@@ -206,7 +206,7 @@ class MeshShape:
 
     def _columns(self):
         xs, ys = self._axes()
-        return _columns(xs, ys)
+        return grid_columns(xs, ys)
 
     def _dropped(self):
         cols = self._columns()

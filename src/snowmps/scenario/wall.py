@@ -148,16 +148,18 @@ class WallShape:
         offset, _, zc, beside = self.frame(xy)
         top = self.top(offset, zc, beside)
         zg = self.ground.elevation(xy, self.what)
-        return (top > zg) & (points[:, 2] <= top) & (points[:, 2] >= zg - self.ground.foundation(xy))
+        z = points[:, 2]
+        return (top > zg) & (z <= top) & (z >= zg - self.ground.foundation(xy))
 
     def _half_width_bound(self):
         """A first guess of how far from the line the wall's foot can lie."""
         zg = self.ground.elevation(self.xy, self.what)
         rise = (self.height if self.crest_z is None else float(np.max(self.crest_z - zg)))
-        flat = min(np.tan(b) for b, v in zip(self.beta, self.vertical) if not v) \
-            if not self.vertical.all() else None
         l0 = self.ground.l0
-        return self.c + 2 * l0 + (0.0 if flat is None else 2 * max(rise, l0) / flat)
+        if self.vertical.all():
+            return self.c + 2 * l0
+        shallowest = min(np.tan(b) for b, v in zip(self.beta, self.vertical) if not v)
+        return self.c + 2 * l0 + 2 * max(rise, l0) / shallowest
 
     def _open_ends(self):
         """Whether each end face (first, last point) is exposed: not against the ground's
@@ -188,8 +190,8 @@ class WallShape:
         col, z = levels(zg - self.ground.foundation(cols), top, l0)
         pts = np.column_stack([cols[col], z])
         o, zc = offset[col], zc[col]
-        dist = [zc - z] + [d for d, open_ in zip((s[col], self.s0[-1] - s[col]), self._open_ends())
-                           if open_]
+        ends = zip((s[col], self.s0[-1] - s[col]), self._open_ends())
+        dist = [zc - z] + [d for d, exposed in ends if exposed]
         for sign, beta in ((1.0, self.beta[0]), (-1.0, self.beta[1])):
             dist.append((zc - z) * np.cos(beta) - (sign * o - self.c) * np.sin(beta))
         return finish(pts, np.min(dist, axis=0), self.ground, l0, inner, layers, self.what)
