@@ -401,6 +401,11 @@ def test_dem_obstacle_errors(tmp_path):
     far = {**box, "lo_m": [60, 18, 0], "hi_m": [75, 21, 2]}
     with pytest.raises(ScenarioError, match="outside terrain.extent_m"):
         build_case(parse_scenario(dem_scenario(dem, [far])))
+    wall = {"type": "wall", "name": "w", "points_m": [[31, 10], [31, 30]], "height_m": 2.0,
+            "crest_thickness_m": 1.0}
+    with pytest.raises(ScenarioError, match=r"obstacles.0 \(b\) and obstacles.1 \(w\) overlap"):
+        build_case(parse_scenario(dem_scenario(dem, [{**box, "lo_m": [30, 18, 0],
+                                                      "hi_m": [33, 21, 3]}, wall])))
     with pytest.raises(ScenarioError, match=r"lo_m\[2\]"):
         build_case(parse_scenario(dem_scenario(dem, [{**box, "lo_m": [30, 18, -1],
                                                            "hi_m": [32, 20, 2]}])))

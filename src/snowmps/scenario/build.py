@@ -22,7 +22,7 @@ from ..state import Kind, ParticleState
 from .chute import _across, chute_profile, chute_walls
 from .load import ScenarioError
 from .ground import ChuteGround, DemGround
-from .obstacles import BUILDERS, PLACED_ON_CHUTE, overlaps, place
+from .obstacles import BUILDERS, PLACED_ON_CHUTE, check_apart, overlaps, place
 from .resources import BYTES_PER_PARTICLE, available_memory, check_memory
 from .schema import Scenario
 
@@ -137,6 +137,7 @@ def build_case(sc: Scenario, base_dir: Path | None = None) -> Case:
                                 f"({l0} m); make it larger or the spacing finer")
         parts.append((p, kd, dp, np.full(len(p), k, np.int16)))
         names.append(o.name)
+    check_apart([p[0] for p in parts], names, l0)
     obstacle_pts = np.vstack([p[0] for p in parts]) if parts else np.zeros((0, 3))
 
     cover = np.zeros((0, 3))
@@ -205,6 +206,7 @@ def _build_dem_case(sc: Scenario, base_dir: Path | None) -> Case:
         ground = DemGround(surface, t.extent_m, l0, layers, dem.crs)
         placed = [place(o, k, ground, l0, inner, layers, base_dir)
                   for k, o in enumerate(sc.obstacles)]
+        check_apart([pl.points for pl in placed], [o.name for o in sc.obstacles], l0)
         gx, gy = tr.lattice_xy(t.extent_m, l0)
         cover = np.zeros((0, 3))
         cover_layers = 0

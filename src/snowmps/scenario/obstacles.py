@@ -203,3 +203,17 @@ def overlaps(points, placed: list[Placed], l0) -> np.ndarray:
         d, _ = cKDTree(pl.points).query(points[near], distance_upper_bound=0.5 * l0)
         hit[near] |= (d < 0.5 * l0) | pl.inside(points[near])
     return hit
+
+
+def check_apart(points: list[np.ndarray], names: list[str], l0) -> None:
+    """Two obstacles whose particles come closer than l0/2 overlap: an error naming both
+    (their particles would double up, and the force on each would be ambiguous)."""
+    from scipy.spatial import cKDTree
+
+    for a in range(len(points)):
+        tree = cKDTree(points[a])
+        for b in range(a + 1, len(points)):  # a loop over pairs of obstacles
+            d, _ = tree.query(points[b], distance_upper_bound=0.5 * l0)
+            if (d < 0.5 * l0).any():
+                raise ScenarioError(f"obstacles.{a} ({names[a]}) and obstacles.{b} "
+                                    f"({names[b]}) overlap; move them apart or make them one")
