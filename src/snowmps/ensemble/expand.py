@@ -177,10 +177,10 @@ def _set_path(data: dict, path: str, value) -> None:
 
 
 def _absolute_paths(data: dict, folder: Path) -> None:
-    """Data paths (terrain.path, release.N.path, cover.path) relative to ``folder`` ->
-    absolute, so that every worker finds them whatever its working folder."""
+    """Data paths (terrain.path, release.N.path, cover.path, obstacles.N.path) relative to
+    ``folder`` -> absolute, so that every worker finds them whatever its working folder."""
     items = ([data.get("terrain") or {}] + list(data.get("release") or [])
-             + [data.get("cover") or {}])
+             + [data.get("cover") or {}] + list(data.get("obstacles") or []))
     for item in items:
         if isinstance(item, dict) and isinstance(item.get("path"), str):
             item["path"] = str(resolve_path(item["path"], folder).resolve())

@@ -16,7 +16,9 @@ SECTIONS = [("(top level)", schema.Scenario), ("[snow]", schema.Snow),
             ("[[release]] type = \"polygon\"", schema.PolygonRelease), ("[cover]", schema.Cover),
             ("[[obstacles]] type = \"stakes\"", schema.Stakes),
             ("[[obstacles]] type = \"board\"", schema.Board),
-            ("[[obstacles]] type = \"box\"", schema.Box), ("[output]", schema.Output)]
+            ("[[obstacles]] type = \"box\"", schema.Box),
+            ("[[obstacles]] type = \"wall\"", schema.Wall),
+            ("[[obstacles]] type = \"mesh\"", schema.Mesh), ("[output]", schema.Output)]
 
 
 def _range(info) -> str:
@@ -47,7 +49,7 @@ def markdown() -> str:
              "do not edit by hand. Unknown keys are errors. Lengths in metres, angles in "
              "degrees, times in seconds (the unit is in each name).", ""]
     for title, model in SECTIONS:
-        lines += [f"## {title}", "", (model.__doc__ or "").strip().replace("\n", " "), "",
+        lines += [f"## {title}", "", " ".join((model.__doc__ or "").split()), "",
                   "| key | type | default | valid | meaning |", "|---|---|---|---|---|"]
         for name, info in model.model_fields.items():
             default = "required" if info.is_required() else repr(info.get_default(
