@@ -72,20 +72,26 @@ def test_ctrl_c_writes_a_checkpoint_and_says_how_to_resume(tmp_path):
 
 
 def test_sigkill_at_random_moments_and_resume_is_bitwise(tmp_path):
-    """Two SIGKILLs at seeded random moments (checkpoint or not), each followed by a resume
-    (or a fresh start when no checkpoint was written yet): the end is the uninterrupted run."""
+    """Two SIGKILLs at seeded random points of the run (before or after a checkpoint), each
+    followed by a resume (or a fresh start when no checkpoint was written yet): the end is the
+    uninterrupted run. The points are snapshot counts, not wall times, so that a busy machine
+    cannot let the run finish first."""
     import random
 
     rng = random.Random(7)
     a, b = tmp_path / "a", tmp_path / "b"
-    t0 = time.time()
     subprocess.run([sys.executable] + RUN + [str(a)], check=True, env=_env())
-    duration = time.time() - t0
+    n_snap = len(list(a.glob("particles_*.vtu")))
     cmd = RUN + [str(b)]
     kills = 0
     for _ in range(2):
+        target = rng.randint(2, n_snap - 3)
         p = subprocess.Popen([sys.executable] + cmd, env=_env())
-        time.sleep(rng.uniform(0.3, 0.9) * duration)
+        t0 = time.time()
+        while (p.poll() is None and time.time() - t0 < 300
+               and len(list(b.glob("particles_*.vtu"))) < target):
+            time.sleep(0.01)
+        time.sleep(rng.uniform(0.0, 0.05))
         if p.poll() is None:
             p.send_signal(signal.SIGKILL)
             kills += 1
