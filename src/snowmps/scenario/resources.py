@@ -79,6 +79,52 @@ def _release_volume(sc: Scenario, base_dir: Path | None) -> float:
     return total
 
 
+def _obstacle_volume(o, sc: Scenario, base_dir: Path | None, layers: int) -> float:
+    """Solid volume (m^3; m^2 in 2D) of an obstacle, an upper bound for its particles: a
+    mesh's whole volume (its deep interior is in fact left out), a wall's trapezoid with
+    its foundation (``layers`` l0 deep)."""
+    from .build import resolve_path
+
+    l0, dim, t = sc.spacing_m, sc.dim, sc.terrain
+    if o.type == "stakes":
+        if dim == 2:
+            return o.diameter_m * o.height_m
+        n = int(np.floor((t.width_m - o.diameter_m) / (o.diameter_m + o.gap_m))) + 1
+        return n * np.pi * (0.5 * o.diameter_m) ** 2 * o.height_m
+    if o.type == "board":
+        return o.thickness_m * o.height_m * (1.0 if dim == 2 else t.width_m)
+    if o.type == "box":
+        ext = np.subtract(o.hi_m, o.lo_m)
+        return ext[0] * ext[2] * (1.0 if dim == 2 else ext[1])
+    if o.type == "mesh":
+        from .mesh import read_stl
+
+        c = read_stl(resolve_path(o.path, base_dir), f"obstacles ({o.name}).path", o.scale,
+                     o.offset_m)
+        return abs(float(np.einsum("ij,ij->i", c[:, 0], np.cross(c[:, 1], c[:, 2])).sum()) / 6)
+    if o.type == "wall":
+        from .wall import read_line
+
+        if o.points_m is not None:
+            xy, crest = np.asarray(o.points_m, float), None
+        else:
+            line = read_line(resolve_path(o.path, base_dir), f"obstacles ({o.name}).path")
+            xy, crest = line.xy, line.crest_z
+        length = float(np.hypot(*np.diff(xy, axis=0).T).sum())
+        h = o.height_m
+        if h is None and crest is not None and t.type == "dem":
+            from .terrain import Surface, read_dem
+
+            ground = Surface(read_dem(resolve_path(t.path, base_dir))).elevation(xy[:, 0],
+                                                                                xy[:, 1])
+            h = float(np.nanmax(np.maximum(crest - ground, 0.0)))
+        h = h or 0.0
+        base = o.crest_thickness_m + sum(h / np.tan(np.radians(a)) for a in
+                                         (o.upstream_slope_deg, o.downstream_slope_deg) if a)
+        return length * (0.5 * (o.crest_thickness_m + base) * h + base * layers * l0)
+    return 0.0
+
+
 def _cover_polygon_area(sc: Scenario, base_dir: Path | None) -> float | None:
     """Plan area (m^2) of the cover's polygons, None without polygons."""
     from .build import resolve_path
@@ -141,7 +187,8 @@ def estimate_particles(sc: Scenario, base_dir: Path | None = None) -> dict:
     if sc.cover is not None:  # whole layers, at least one
         cover = cover_area * max(1.0, np.floor(sc.cover.thickness_m / l0 + 0.5)) / l0 ** (dim - 1)
     snow = _release_volume(sc, base_dir) / l0 ** dim
-    counts = dict(snow=int(snow), cover=int(cover), walls=int(walls))
+    solids = sum(_obstacle_volume(o, sc, base_dir, layers) for o in sc.obstacles) / l0 ** dim
+    counts = dict(snow=int(snow), cover=int(cover), walls=int(walls), obstacles=int(solids))
     counts["total"] = sum(counts.values())
     return counts
 
@@ -163,7 +210,8 @@ def available_memory() -> int:
 def _coarsening(counts: dict, dim: int, budget: float) -> float:
     """Factor k >= 1 by which the spacing must grow for the count to fit ``budget``: snow
     scales as k^-dim, walls and cover (layers of fixed count) as k^-(dim-1)."""
-    volume, surface = counts["snow"], counts["walls"] + counts["cover"]
+    volume = counts["snow"] + counts.get("obstacles", 0)
+    surface = counts["walls"] + counts["cover"]
     lo, hi = 1.0, 2.0
     while volume / hi ** dim + surface / hi ** (dim - 1) > budget:
         hi *= 2
