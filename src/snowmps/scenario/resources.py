@@ -79,13 +79,15 @@ def _release_volume(sc: Scenario, base_dir: Path | None) -> float:
     return total
 
 
-def _obstacle_volume(o, sc: Scenario, base_dir: Path | None, layers: int) -> float:
+def _obstacle_volume(o, k: int, sc: Scenario, base_dir: Path | None, layers: int) -> float:
     """Solid volume (m^3; m^2 in 2D) of an obstacle, an upper bound for its particles: a
     mesh's whole volume (its deep interior is in fact left out), a wall's trapezoid with
     its foundation (``layers`` l0 deep)."""
     from .build import resolve_path
 
     l0, dim, t = sc.spacing_m, sc.dim, sc.terrain
+    if o.type in ("stakes", "board") and t.type != "chute":
+        return 0.0  # the build says they need the chute
     if o.type == "stakes":
         if dim == 2:
             return o.diameter_m * o.height_m
@@ -99,8 +101,7 @@ def _obstacle_volume(o, sc: Scenario, base_dir: Path | None, layers: int) -> flo
     if o.type == "mesh":
         from .mesh import read_stl
 
-        c = read_stl(resolve_path(o.path, base_dir), f"obstacles ({o.name}).path", o.scale,
-                     o.offset_m)
+        c = read_stl(resolve_path(o.path, base_dir), f"obstacles.{k}.path", o.scale, o.offset_m)
         return abs(float(np.einsum("ij,ij->i", c[:, 0], np.cross(c[:, 1], c[:, 2])).sum()) / 6)
     if o.type == "wall":
         from .wall import read_line
@@ -108,7 +109,7 @@ def _obstacle_volume(o, sc: Scenario, base_dir: Path | None, layers: int) -> flo
         if o.points_m is not None:
             xy, crest = np.asarray(o.points_m, float), None
         else:
-            line = read_line(resolve_path(o.path, base_dir), f"obstacles ({o.name}).path")
+            line = read_line(resolve_path(o.path, base_dir), f"obstacles.{k}.path")
             xy, crest = line.xy, line.crest_z
         length = float(np.hypot(*np.diff(xy, axis=0).T).sum())
         h = o.height_m
@@ -187,7 +188,8 @@ def estimate_particles(sc: Scenario, base_dir: Path | None = None) -> dict:
     if sc.cover is not None:  # whole layers, at least one
         cover = cover_area * max(1.0, np.floor(sc.cover.thickness_m / l0 + 0.5)) / l0 ** (dim - 1)
     snow = _release_volume(sc, base_dir) / l0 ** dim
-    solids = sum(_obstacle_volume(o, sc, base_dir, layers) for o in sc.obstacles) / l0 ** dim
+    solids = sum(_obstacle_volume(o, k, sc, base_dir, layers)
+                 for k, o in enumerate(sc.obstacles)) / l0 ** dim
     counts = dict(snow=int(snow), cover=int(cover), walls=int(walls), obstacles=int(solids))
     counts["total"] = sum(counts.values())
     return counts
