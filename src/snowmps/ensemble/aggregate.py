@@ -20,13 +20,12 @@
 
 from __future__ import annotations
 
-import csv
 import json
 from pathlib import Path
 
 import numpy as np
 
-from ..output.atomic import atomic_path, read_json, write_text
+from ..output.atomic import read_json, write_text
 from ..output.rasters import Grid, write_asc, write_tif
 
 FIELDS = {"pft": ("pft_m", "peak flow depth", "m"), "pfv": ("pfv_m_s", "peak speed", "m/s"),
@@ -149,11 +148,9 @@ def members_table(rec: dict) -> tuple[list[str], list[dict]]:
 
 
 def _write_csv(path: Path, head: list[str], rows: list[dict]) -> None:
-    with atomic_path(path) as tmp:
-        with open(tmp, "w", newline="") as f:
-            w = csv.writer(f)
-            w.writerow(head)
-            w.writerows([[_fmt(r.get(k, "")) for k in head] for r in rows])
+    from ..validate.common import write_table
+
+    write_table(path, head, [[_fmt(r.get(k, "")) for k in head] for r in rows])
 
 
 def _threshold_name(t: float) -> str:

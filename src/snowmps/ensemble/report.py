@@ -5,7 +5,6 @@ sensitivity plots, images embedded like the run report's, output/report.py)."""
 from __future__ import annotations
 
 import csv
-import json
 from pathlib import Path
 
 from ..output.atomic import read_json

@@ -14,14 +14,12 @@ from pathlib import Path
 
 import numpy as np
 
-from ..output.atomic import atomic_path
 from ..output.timeseries import read_timeseries
-from ..validate.common import write_table
+from ..validate.common import save_figure, write_table
 
 
 def _save(fig, path: Path) -> None:
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=120, bbox_inches="tight", format="png")
+    save_figure(fig, path)
 
 
 def _plt():

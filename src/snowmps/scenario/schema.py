@@ -142,11 +142,9 @@ class PolygonRelease(Strict):
         return self
 
 
-class BlockRelease(Strict):
-    """An axis-aligned block of fluid in a tank, from corner lo_m to corner hi_m (x, y, z;
-    y ignored in 2D), on the particle lattice of the tank."""
+class _Corners(Strict):
+    """Two opposite corners of an axis-aligned box, lo_m below hi_m on every axis."""
 
-    type: Literal["block"]
     lo_m: list[float] = Field(min_length=3, max_length=3, description="x, y, z")
     hi_m: list[float] = Field(min_length=3, max_length=3, description="x, y, z")
 
@@ -155,6 +153,13 @@ class BlockRelease(Strict):
         if not all(h > lo for lo, h in zip(self.lo_m, self.hi_m)):
             raise ValueError("hi_m must exceed lo_m on every axis")
         return self
+
+
+class BlockRelease(_Corners):
+    """An axis-aligned block of fluid in a tank, from corner lo_m to corner hi_m (x, y, z;
+    y ignored in 2D), on the particle lattice of the tank."""
+
+    type: Literal["block"]
 
 
 Release = Annotated[Union[BoxRelease, PolygonRelease, BlockRelease],
@@ -220,22 +225,13 @@ class Board(Strict):
         return self
 
 
-class Box(Strict):
+class Box(_Corners):
     """An axis-aligned solid box. On the chute x, y, z are in the chute's frame. On DEM terrain
     x, y are map coordinates and z heights above the highest terrain point under the box:
     lo_m[2] = 0 stands on the terrain (its base reaches into it), lo_m[2] > 0 floats."""
 
     type: Literal["box"]
     name: str = Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_.-]+$")
-    lo_m: list[float] = Field(min_length=3, max_length=3, description="x, y, z")
-    hi_m: list[float] = Field(min_length=3, max_length=3, description="x, y, z")
-
-    @model_validator(mode="after")
-    def _ordered(self):
-        if not all(h > lo for lo, h in zip(self.lo_m, self.hi_m)):
-            raise ValueError("hi_m must exceed lo_m on every axis")
-        return self
-
 
 class Wall(Strict):
     """A wall or dam along a polyline in plan (the crest's centre line): a flat crest

@@ -21,7 +21,6 @@ import numpy as np
 
 from ..cases.periodic import bingham_poiseuille
 from ..simulation import Simulation
-from ..state import Kind
 from .common import ValidationResult, layer_means, save_figure, write_result, write_table
 
 STANDARD = dict(spacing=0.005, half_width=0.05, end_time=1.5)
