@@ -79,6 +79,7 @@ class Simulation:
         self.deposited_total = 0
         self.eroded_total = 0
         self._front: tuple[int, float] | None = None
+        self._now: tuple | None = None  # ((steps, particles), (propagation, max speed))
         self.next_output = self.output_interval
         # checkpoints (output/checkpoint.py): every checkpoint_interval of simulated time
         # (default: 10 output intervals) and every checkpoint_wall_interval seconds of wall time
@@ -157,15 +158,24 @@ class Simulation:
         self._front = (self.steps, value)
         return value
 
+    def _front_and_speed(self) -> tuple[float, float]:
+        """Propagation distance and largest speed now, computed once per step and particle
+        count (the peaks and the timeseries row both need them; a removal in between changes
+        the count and so recomputes)."""
+        key = (self.steps, self.state.size)
+        if self._now is None or self._now[0] != key:
+            self._now = (key, (self.propagation(), max_speed(self.state)))
+        return self._now[1]
+
     def _track_peaks(self) -> None:
         """Runout (largest propagation distance) and peak speed so far, every step."""
-        front = self.propagation()
+        front, speed = self._front_and_speed()
         if np.isfinite(front):
             self.max_front = float(np.nanmax([self.max_front, front]))
-        self.peak_speed = max(self.peak_speed, max_speed(self.state))
+        self.peak_speed = max(self.peak_speed, speed)
 
     def _row(self, info, wall) -> dict:
-        front, speed = self.propagation(), max_speed(self.state)
+        front, speed = self._front_and_speed()
         c = self.state.counts()
         snow = c["moving"] + c["erodible"]
         return dict(step=self.steps, time_s=self.time, dt_s=info.dt, moving=c["moving"],

@@ -23,15 +23,14 @@ import json
 import math
 import tomllib
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 
 import numpy as np
 from pydantic import ValidationError
 
 from ..scenario.build import resolve_path
-from ..scenario.load import ScenarioError, format_errors, load_scenario, parse_scenario, \
-    scenario_path
+from ..scenario.load import (ScenarioError, format_errors, load_scenario, parse_scenario,
+                             read_toml, scenario_path, shipped_names, shipped_path)
 from ..scenario.schema import Scenario
 from .schema import MAX_MEMBERS, Ensemble, EnsembleFile
 
@@ -74,32 +73,13 @@ def member_id(sc: Scenario) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-def _read_toml(path: Path) -> dict:
-    try:
-        return tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise ScenarioError(f"{path}: file not found") from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise ScenarioError(f"{path}: cannot read ({e})") from None
-    except tomllib.TOMLDecodeError as e:
-        raise ScenarioError(f"{path}: not valid TOML ({e})") from None
-
-
 def builtin_names() -> list[str]:
-    folder = resources.files("snowmps") / "ensembles"
-    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
+    return shipped_names("ensembles")
 
 
 def ensemble_path(name_or_path: str | Path) -> Path:
     """A file path, or the shipped ensemble file of that name (src/snowmps/ensembles)."""
-    p = Path(name_or_path)
-    if p.suffix == ".toml" or p.exists():
-        return p
-    candidate = resources.files("snowmps") / "ensembles" / f"{name_or_path}.toml"
-    if candidate.is_file():
-        return Path(str(candidate))
-    raise ScenarioError(f"no ensemble file or built-in ensemble {str(name_or_path)!r}; "
-                        f"built-in: {', '.join(builtin_names())}")
+    return shipped_path(name_or_path, "ensembles", "ensemble")
 
 
 def is_ensemble_file(name: str | Path) -> bool:
@@ -120,7 +100,7 @@ def is_ensemble_file(name: str | Path) -> bool:
 def load_ensemble(path: str | Path) -> Ensemble:
     path = Path(path)
     try:
-        return EnsembleFile.model_validate(_read_toml(path)).ensemble
+        return EnsembleFile.model_validate(read_toml(path)).ensemble
     except ValidationError as e:
         raise ScenarioError(format_errors(str(path), e)) from None
 

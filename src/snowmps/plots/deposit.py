@@ -24,11 +24,7 @@ def _deposit_at(run: Path, t: float, grid, spacing: float, dim: int):
     index = snapshot_index(run)
     k = int(np.argmin([abs(ti - t) for ti, _ in index]))
     f = read_frame(index[k][1])
-    import meshio
-
-    mob = meshio.read(index[k][1]).point_data.get("mobilised")
-    dep = (f["kind"] == 3) & (mob.astype(bool) if mob is not None else True)
-    p = f["points"][dep]
+    p = f["points"][f["deposit"]]
     x0, x1, y0, y1 = grid.bounds
     ny, nx = grid.z.shape
     i = np.clip(((p[:, 0] - x0) / grid.cellsize).astype(int), 0, nx - 1)

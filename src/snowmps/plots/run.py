@@ -61,13 +61,20 @@ def snapshot_index(run: Path) -> list[tuple[float, Path]]:
 
 
 def read_frame(path: Path) -> dict:
-    """Points, kind, speed of one snapshot and its snow mask (moving or erodible)."""
+    """Points, kind, speed of one snapshot, its snow mask (moving or erodible) and its
+    deposit mask (erodible particles that have flowed; older snapshots without the
+    ``mobilised`` field count every erodible particle)."""
     import meshio
+
+    from ..state import Kind
 
     m = meshio.read(path)
     kind = m.point_data["kind"]
+    erodible = kind == Kind.ERODIBLE
+    mobilised = m.point_data.get("mobilised")
     return {"points": m.points, "kind": kind, "speed": m.point_data["speed"],
-            "snow": (kind == 0) | (kind == 3)}
+            "snow": (kind == Kind.MOVING) | erodible,
+            "deposit": erodible & (mobilised.astype(bool) if mobilised is not None else True)}
 
 
 def snapshots(run: Path, times=(1.0, 2.0, 3.0, 4.0), out: Path | None = None) -> Path | None:

@@ -16,22 +16,43 @@ class ScenarioError(ValueError):
     valid."""
 
 
+def shipped_names(folder: str = "scenarios") -> list[str]:
+    """Names of the TOML files shipped in the package folder ``folder``."""
+    root = resources.files("snowmps") / folder
+    return sorted(p.name[:-5] for p in root.iterdir() if p.name.endswith(".toml"))
+
+
+def shipped_path(name_or_path, folder: str = "scenarios", what: str = "scenario") -> Path:
+    """A file path, or the file of that name shipped in the package folder ``folder``."""
+    p = Path(name_or_path)
+    if p.suffix == ".toml" or p.exists():
+        return p
+    candidate = resources.files("snowmps") / folder / f"{name_or_path}.toml"
+    if candidate.is_file():
+        return Path(str(candidate))
+    raise ScenarioError(f"no {what} file or built-in {what} {str(name_or_path)!r}; built-in: "
+                        f"{', '.join(shipped_names(folder))}")
+
+
 def builtin_names() -> list[str]:
-    folder = resources.files("snowmps") / "scenarios"
-    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
+    return shipped_names("scenarios")
 
 
 def scenario_path(name_or_path: str) -> Path:
     """A file path, or the shipped scenario of that name."""
-    p = Path(name_or_path)
-    if p.suffix == ".toml" or p.exists():
-        return p
-    folder = resources.files("snowmps") / "scenarios"
-    candidate = folder / f"{name_or_path}.toml"
-    if candidate.is_file():
-        return Path(str(candidate))
-    raise ScenarioError(f"no scenario file or built-in scenario {name_or_path!r}; built-in: "
-                        f"{', '.join(builtin_names())}")
+    return shipped_path(name_or_path, "scenarios", "scenario")
+
+
+def read_toml(path: Path) -> dict:
+    """The TOML file's data; unreadable or invalid is a ScenarioError naming the file."""
+    try:
+        return tomllib.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise ScenarioError(f"{path}: file not found") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise ScenarioError(f"{path}: cannot read ({e})") from None
+    except tomllib.TOMLDecodeError as e:
+        raise ScenarioError(f"{path}: not valid TOML ({e})") from None
 
 
 def _where(loc) -> str:
@@ -61,14 +82,4 @@ def parse_scenario(data: dict, source: str = "scenario") -> Scenario:
 
 def load_scenario(name_or_path: str) -> Scenario:
     path = scenario_path(str(name_or_path))
-    try:
-        text = path.read_text()
-    except FileNotFoundError:
-        raise ScenarioError(f"{path}: file not found") from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise ScenarioError(f"{path}: cannot read ({e})") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
-        raise ScenarioError(f"{path}: not valid TOML ({e})") from None
-    return parse_scenario(data, str(path))
+    return parse_scenario(read_toml(path), str(path))

@@ -13,15 +13,10 @@ from .build import build_case
 from .schema import Scenario
 
 
-def scenario_simulation(sc: Scenario, base_dir: Path | None, out: Path, *,
-                        progress: bool = False, **options):
-    """The :class:`~snowmps.simulation.Simulation` of ``sc`` writing into ``out``; ``options``
-    are Simulation's keyword arguments (the defaults are those of ``snowmps run``)."""
+def run_scenario(sc: Scenario, base_dir: Path | None, out: Path, *, progress: bool = False,
+                 **options) -> dict:
+    """Build and run ``sc`` into ``out``; ``options`` are Simulation's keyword arguments (the
+    defaults are those of ``snowmps run``). Returns the summary (``summary.json``)."""
     from ..simulation import Simulation
 
-    return Simulation(build_case(sc, base_dir), out, progress=progress, **options)
-
-
-def run_scenario(sc: Scenario, base_dir: Path | None, out: Path, **options) -> dict:
-    """Build and run ``sc`` into ``out``; returns the summary (``summary.json``)."""
-    return scenario_simulation(sc, base_dir, out, **options).run()
+    return Simulation(build_case(sc, base_dir), out, progress=progress, **options).run()

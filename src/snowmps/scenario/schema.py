@@ -121,6 +121,13 @@ class BoxRelease(Strict):
     thickness_m: float = Field(gt=0, le=20, description="normal to the slope")
 
 
+def _check_polygon(coordinates) -> None:
+    """coordinates_m of a polygon: None (not given) or at least three [x, y] pairs."""
+    if coordinates is not None and (len(coordinates) < 3 or any(len(c) != 2
+                                                                 for c in coordinates)):
+        raise ValueError("coordinates_m must be at least 3 [x, y] pairs")
+
+
 class PolygonRelease(Strict):
     """A release area on DEM terrain: a polygon (shapefile, GeoJSON, or coordinates) filled
     with snow ``thickness_m`` thick normal to the slope (the AvaFrame convention)."""
@@ -136,9 +143,7 @@ class PolygonRelease(Strict):
     def _one_source(self):
         if (self.path is None) == (self.coordinates_m is None):
             raise ValueError("give exactly one of path and coordinates_m")
-        if self.coordinates_m is not None and (len(self.coordinates_m) < 3 or any(
-                len(p) != 2 for p in self.coordinates_m)):
-            raise ValueError("coordinates_m must be at least 3 [x, y] pairs")
+        _check_polygon(self.coordinates_m)
         return self
 
 
@@ -187,9 +192,7 @@ class Cover(Strict):
             raise ValueError("to_x_m must be greater than from_x_m")
         if self.path is not None and self.coordinates_m is not None:
             raise ValueError("give at most one of path and coordinates_m")
-        if self.coordinates_m is not None and (len(self.coordinates_m) < 3 or any(
-                len(c) != 2 for c in self.coordinates_m)):
-            raise ValueError("coordinates_m needs at least 3 [x, y] pairs")
+        _check_polygon(self.coordinates_m)
         return self
 
 
