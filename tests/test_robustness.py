@@ -198,8 +198,8 @@ def test_injected_nan_stops_the_run_naming_step_time_and_field(tmp_path):
 
 def test_no_leak_through_the_floor_at_a_20_m_s_impact():
     """A water slab thrown at the floor at 20 m/s (2D, l0 = 1 cm): no particle gets below the
-    wall surface. (This is why the denser wall layout of the paper's Fig. 3 is not built:
-    the four-layer walls with collision handling do not leak; docs/scenarios.md.)"""
+    wall surface: the plain four-layer walls with collision handling do not leak (the dense
+    face of the paper's Fig. 3, tests/test_dense_walls.py, is a margin beyond that)."""
     case = hydrostatic(dim=2, spacing=0.01, height=0.1, width=0.3, end_time=0.02,
                        freeboard=30)
     st = case.state

@@ -182,3 +182,98 @@ def rotated_block(origin, length: float, height: float, angle_deg: float, spacin
     p = np.asarray(origin, float)[None, :] + spacing * (ii.ravel()[:, None] * t
                                                          + kk.ravel()[:, None] * n)
     return np.column_stack([p[:, 0], np.zeros(len(p)), p[:, 1]])
+
+
+
+def refine_wall_face(state, spacing: float, dim: int, period_lo=None, period_length=None):
+    """Saito et al. (2012), Fig. 3: wall particles placed closer to each other against leakage.
+
+    The wall layer facing the snow (inner walls less than l0 deep) gets a particle midway
+    between every two of its particles about l0 apart and, in 3D, one at the centre of every
+    face square (the midpoint of its diagonals): the face is then the l0/2 lattice, with no gap
+    a snow particle of the collision diameter (0.5 l0) could pass through.
+
+    The added particles are *guards*: dummy-wall particles with no volume
+    (``relative_volume`` 0), so they take part in the collision and dynamic-stabilisation
+    pushes (which act on every neighbour) but in none of the MPS sums (Eqs. 4, 5, 7), and
+    carry no pressure. Measured reasons (docs/numerics.md, "Dense walls"): added particles
+    with a full volume raise n beside the wall by ~30 % and a still tank blows up at once;
+    with a volume of 2^-(d-1) each (the face's volume shared out) n is right to 0.2 % but
+    Eq. 4 loses the lattice symmetry it relies on, and the water column beside a side wall
+    slides up it (kinetic energy 20x the plain layout's after 1 s).
+
+    A candidate point is kept only where a deeper wall particle lies within 1.3 l0 (so it is
+    on the face, not across an inside corner of the container, where it would stand in the
+    fluid), not on an existing particle, and once. On curved terrain, face squares with
+    diagonals sheared beyond 1.5 l0 get no centre guard.
+
+    Returns a new state with the guards appended (wall depth: the mean of the pair's, so the
+    no-slip mirror sees the same face; obstacle tag: the pair's common tag, else none).
+    """
+    from scipy.spatial import cKDTree
+
+    from .state import PER_PARTICLE_SCALARS, ParticleState
+
+    l0 = spacing
+    depth = state.wall_depth
+    face = (state.kind == Kind.INNER_WALL) & (depth > 0.0) & (depth < l0)
+    deeper = np.isin(state.kind, (Kind.INNER_WALL, Kind.DUMMY_WALL)) & (depth >= l0)
+    if not face.any():
+        raise ValueError("wall refinement (Fig. 3) needs wall particles with a wall depth; "
+                         "this case's walls have none")
+    length = np.zeros(3) if period_length is None else np.asarray(period_length, float)
+    lo = np.zeros(3) if period_lo is None else np.asarray(period_lo, float)
+    periodic = length > 0
+    safe = np.where(periodic, length, 1.0)
+    pts = state.position
+    # periodic axes are searched in a periodic box, open axes in a box far wider than the
+    # particles' span (no wrap; cKDTree wants coordinates in [0, box))
+    span_lo = np.where(periodic, lo, pts.min(axis=0) - 4 * l0)
+    box = np.where(periodic, length, np.ptp(pts, axis=0) + 16 * l0)
+
+    def shift(p):
+        q = p - span_lo
+        return np.where(periodic, np.mod(q, safe), q)
+
+    def tree(p):
+        return cKDTree(shift(p), boxsize=box)
+
+    fp = pts[face]
+    pairs = tree(fp).query_pairs(1.5 * l0, output_type="ndarray")
+    d = fp[pairs[:, 1]] - fp[pairs[:, 0]]
+    d = np.where(periodic, d - length * np.round(d / safe), d)  # minimum image
+    r = np.linalg.norm(d, axis=1)
+    use = (r > 0.75 * l0) & (r < (1.5 if dim == 3 else 1.2) * l0)
+    pairs, d = pairs[use], d[use]
+    cand = fp[pairs[:, 0]] + 0.5 * d
+    cand = np.where(periodic, lo + np.mod(cand - lo, safe), cand)
+    on_face = np.isfinite(tree(pts[deeper]).query(shift(cand),
+                                                  distance_upper_bound=1.3 * l0)[0])
+    free = ~np.isfinite(tree(pts).query(shift(cand), distance_upper_bound=0.25 * l0)[0])
+    cand, pairs = cand[on_face & free], pairs[on_face & free]
+    if len(cand):  # a square's two diagonals share their midpoint: keep the first
+        first = np.ones(len(cand), dtype=bool)
+        first[tree(cand).query_pairs(0.25 * l0, output_type="ndarray")[:, 1]] = False
+        cand, pairs = cand[first], pairs[first]
+    face_ids = np.flatnonzero(face)
+    a, b = face_ids[pairs[:, 0]], face_ids[pairs[:, 1]]
+    m = len(cand)
+    guards = {
+        "position": cand,
+        "velocity": np.zeros((m, 3)),
+        "kind": np.full(m, Kind.DUMMY_WALL, dtype=np.int8),
+        "pressure": np.zeros(m),
+        "number_density": np.zeros(m),
+        "particle_id": int(state.particle_id.max()) + 1 + np.arange(m, dtype=np.int64),
+        "free_surface": np.zeros(m, dtype=np.bool_),
+        "shear_rate": np.zeros(m),
+        "viscosity": np.zeros(m),
+        "wall_depth": 0.5 * (depth[a] + depth[b]),
+        "mobilised": np.zeros(m, dtype=np.bool_),
+        "tag": np.where(state.tag[a] == state.tag[b], state.tag[a], -1).astype(np.int16),
+        "relative_volume": np.zeros(m),
+    }
+    names = ("position", "velocity", "kind") + PER_PARTICLE_SCALARS
+    return ParticleState(**{k: np.ascontiguousarray(np.concatenate([getattr(state, k),
+                                                                    guards[k]]))
+                            for k in names})

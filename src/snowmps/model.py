@@ -58,6 +58,10 @@ class MPSModel:
     solver: str = "amg-cg"
     solver_rtol: float = 1e-8
     solver_maxiter: int = 2000
+    # Fig. 3 (Saito et al. 2012): 2 = the wall layer facing the snow refined to l0/2 along
+    # the wall against leakage, with volumes that keep n0 (geometry.refine_wall_face); 1 = the
+    # plain layout of Fig. 2. Applied when a Case is built.
+    wall_refinement: int = 1
     # inner walls take part in the pressure equation only where the snow can reach them
     active_walls_only: bool = True
     skin: float = 0.3  # Verlet skin of the neighbour list, in units of l0
@@ -89,6 +93,9 @@ class MPSModel:
         if self.viscous_scheme not in VISCOUS_SCHEMES:
             raise ValueError(f"viscous_scheme must be one of {VISCOUS_SCHEMES}, "
                              f"got {self.viscous_scheme!r}")
+        if self.wall_refinement not in (1, 2):
+            raise ValueError("wall_refinement must be 1 (plain walls, Fig. 2) or 2 (face layer "
+                             f"at l0/2 against leakage, Fig. 3), got {self.wall_refinement!r}")
         if not self.wall_mirror_beta_max >= 1.0:
             raise ValueError("wall_mirror_beta_max must be >= 1 (1 = plain zero-velocity walls), "
                              f"got {self.wall_mirror_beta_max}")

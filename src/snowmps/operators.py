@@ -11,6 +11,13 @@ the minimum image per periodic axis; a kernel should use ``period`` only through
 :func:`displacement` (or test ``period is None`` before indexing it), since the step passes
 ``None`` for open runs, which numba compiles without any wrapping cost.
 :func:`wrap_positions` maps positions back into [lo, lo + L).
+
+Particle volumes: the neighbour sums of Eqs. 4, 5 and 7 are sums over neighbour volumes of
+l0^d each. A particle may carry another volume, ``omega_j = V_j / l0^d``, and every sum
+weighs neighbour j by it: w_ij -> omega_j w_ij (the ``volume`` argument after ``period``;
+``None``, the default, means omega = 1 for all, compiled without any cost, as for
+``period``). The guards of a dense wall face (Saito et al. 2012, Fig. 3;
+``geometry.refine_wall_face``) have omega = 0: they count in no sum.
 """
 
 from __future__ import annotations
@@ -51,6 +58,14 @@ def displacement(position, i, j, period):
     if period is None:
         return dx, dy, dz
     return wrap(dx, period[0]), wrap(dy, period[1]), wrap(dz, period[2])
+
+
+@nb.njit(inline="always", cache=True)
+def share(volume, j):
+    """omega_j: neighbour j's volume in units of l0^d (1 when ``volume`` is None)."""
+    if volume is None:
+        return 1.0
+    return volume[j]
 
 
 def as_period(period) -> np.ndarray | None:
@@ -129,16 +144,17 @@ def lattice_constants(spacing: float, radius: float, dim: int) -> LatticeConstan
 
 
 @nb.njit(parallel=True, cache=True)
-def number_density(position, indptr, indices, rows, contributes, re, period=None):
-    """Eq. 7: n_i = sum_j w(|r_j - r_i|); also returns the neighbour count within r_e."""
+def number_density(position, indptr, indices, rows, contributes, re, period=None, volume=None):
+    """Eq. 7: n_i = sum_j omega_j w(|r_j - r_i|); also returns the neighbour count within r_e
+    (each neighbour counted by its volume omega_j: a count in lattice particles)."""
     n = position.shape[0]
     nd = np.zeros(n)
-    count = np.zeros(n, dtype=np.int32)
+    count = np.zeros(n)
     for i in nb.prange(n):
         if not rows[i]:
             continue
         s = 0.0
-        c = 0
+        c = 0.0
         for k in range(indptr[i], indptr[i + 1]):
             j = indices[k]
             if not contributes[j]:
@@ -146,8 +162,9 @@ def number_density(position, indptr, indices, rows, contributes, re, period=None
             dx, dy, dz = displacement(position, i, j, period)
             r = np.sqrt(dx * dx + dy * dy + dz * dz)
             if r < re:
-                s += weight(r, re)
-                c += 1
+                v = share(volume, j)
+                s += weight(r, re) * v
+                c += v
         nd[i] = s
         count[i] = c
     return nd, count
@@ -155,7 +172,7 @@ def number_density(position, indptr, indices, rows, contributes, re, period=None
 
 @nb.njit(parallel=True, cache=True)
 def gradient_from(position, phi, phi_ref, indptr, indices, rows, contributes, re, n0, dim,
-                  period=None):
+                  period=None, volume=None):
     """Eq. 4 with a reference value per particle:
     d/n0 sum_j (phi_j - ref_i) (r_j - r_i) / |r_j - r_i|^2 w_ij.
 
@@ -177,7 +194,7 @@ def gradient_from(position, phi, phi_ref, indptr, indices, rows, contributes, re
             r2 = dx * dx + dy * dy + dz * dz
             r = np.sqrt(r2)
             if r < re:
-                f = (phi[j] - phi_ref[i]) * weight(r, re) / r2
+                f = (phi[j] - phi_ref[i]) * weight(r, re) * share(volume, j) / r2
                 gx += f * dx
                 gy += f * dy
                 gz += f * dz
@@ -187,14 +204,16 @@ def gradient_from(position, phi, phi_ref, indptr, indices, rows, contributes, re
     return out
 
 
-def gradient(position, phi, indptr, indices, rows, contributes, re, n0, dim, period=None):
+def gradient(position, phi, indptr, indices, rows, contributes, re, n0, dim, period=None,
+             volume=None):
     """Eq. 4: grad phi_i = d/n0 sum_j (phi_j - phi_i) (r_j - r_i) / |r_j - r_i|^2 w_ij."""
     return gradient_from(position, phi, phi, indptr, indices, rows, contributes, re, n0, dim,
-                         as_period(period))
+                         as_period(period), volume)
 
 
 @nb.njit(parallel=True, cache=True)
-def laplacian(position, phi, indptr, indices, rows, contributes, re, n0, lam, dim, period=None):
+def laplacian(position, phi, indptr, indices, rows, contributes, re, n0, lam, dim, period=None,
+              volume=None):
     """Eq. 5: lap phi_i = 2d/(lambda n0) sum_j (phi_j - phi_i) w_ij, for scalar or (N, m) phi."""
     n = position.shape[0]
     m = phi.shape[1]
@@ -210,7 +229,7 @@ def laplacian(position, phi, indptr, indices, rows, contributes, re, n0, lam, di
             dx, dy, dz = displacement(position, i, j, period)
             r = np.sqrt(dx * dx + dy * dy + dz * dz)
             if r < re:
-                w = weight(r, re)
+                w = weight(r, re) * share(volume, j)
                 for c in range(m):
                     out[i, c] += (phi[j, c] - phi[i, c]) * w
         for c in range(m):
@@ -219,7 +238,8 @@ def laplacian(position, phi, indptr, indices, rows, contributes, re, n0, lam, di
 
 
 @nb.njit(parallel=True, cache=True)
-def divergence(position, vec, indptr, indices, rows, contributes, re, n0, dim, period=None):
+def divergence(position, vec, indptr, indices, rows, contributes, re, n0, dim, period=None,
+               volume=None):
     """MPS divergence (the operator of Eq. 4 contracted with r_ij):
     div u_i = d/n0 sum_j (u_j - u_i) . (r_j - r_i) / |r_j - r_i|^2 w_ij."""
     n = position.shape[0]
@@ -238,6 +258,6 @@ def divergence(position, vec, indptr, indices, rows, contributes, re, n0, dim, p
             if r < re:
                 du = ((vec[j, 0] - vec[i, 0]) * dx + (vec[j, 1] - vec[i, 1]) * dy
                       + (vec[j, 2] - vec[i, 2]) * dz)
-                s += du * weight(r, re) / r2
+                s += du * weight(r, re) * share(volume, j) / r2
         out[i] = s * dim / n0
     return out

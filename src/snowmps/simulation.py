@@ -241,7 +241,7 @@ class Simulation:
         f, peak = obstacle_forces(st.position, st.pressure, st.kind == Kind.MOVING, st.tag,
                                   nb.indptr, nb.indices, len(self.obstacles), m.re_density,
                                   m.lattice_density.n0, m.dim, m.particle_volume,
-                                  self.work.period)
+                                  self.work.period, st.volumes)
         return [dict(step=self.steps, time_s=self.time, obstacle=name, Fx_N=f[k, 0],
                      Fy_N=f[k, 1], Fz_N=f[k, 2], F_N=float(np.linalg.norm(f[k])),
                      peak_pressure_Pa=peak[k]) for k, name in enumerate(self.obstacles)]

@@ -30,7 +30,8 @@ class Kind(IntEnum):
 
 KIND_NAMES = {k: k.name.lower() for k in Kind}
 PER_PARTICLE_SCALARS = ("pressure", "number_density", "particle_id", "free_surface",
-                        "shear_rate", "viscosity", "wall_depth", "mobilised", "tag")
+                        "shear_rate", "viscosity", "wall_depth", "mobilised", "tag",
+                        "relative_volume")
 
 
 @dataclass
@@ -55,6 +56,9 @@ class ParticleState:
     mobilised: np.ndarray = field(default=None)  # (N,) bool: has moved faster than the
     # deposition speed since the start (physics/erosion.py)
     tag: np.ndarray = field(default=None)  # (N,) int16: obstacle index (-1: none)
+    # (N,) particle volume in units of l0^d, omega of the operators' sums: 1, except the
+    # volume-less guards of a dense wall face (Fig. 3, geometry.refine_wall_face): 0
+    relative_volume: np.ndarray = field(default=None)
 
     def __post_init__(self) -> None:
         n = len(self.kind)
@@ -70,6 +74,8 @@ class ParticleState:
             self.mobilised = np.zeros(n, dtype=np.bool_)
         if self.tag is None:
             self.tag = np.full(n, -1, dtype=np.int16)
+        if self.relative_volume is None:
+            self.relative_volume = np.ones(n)
         for name in ("position", "velocity"):
             if getattr(self, name).shape != (n, 3):
                 raise ValueError(f"{name} must have shape ({n}, 3)")
@@ -112,6 +118,19 @@ class ParticleState:
         keeps only the particles where it is true (removal)."""
         for name in ("position", "velocity", "kind") + PER_PARTICLE_SCALARS:
             setattr(self, name, np.ascontiguousarray(getattr(self, name)[order]))
+
+    def __setstate__(self, data: dict) -> None:
+        # checkpoints written before relative_volume existed (every particle then had 1)
+        self.__dict__.update(data)
+        if self.__dict__.get("relative_volume") is None:
+            self.relative_volume = np.ones(len(self.kind))
+
+    @property
+    def volumes(self) -> np.ndarray | None:
+        """``relative_volume`` for the kernels, or None when every particle has 1 (the
+        kernels' compiled fast path; results are bit-identical either way)."""
+        v = self.relative_volume
+        return None if bool(np.all(v == 1.0)) else v
 
     def copy(self) -> "ParticleState":
         return ParticleState(**{k: v.copy() for k, v in self.__dict__.items()})

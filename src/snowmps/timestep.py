@@ -134,11 +134,12 @@ def step(state: ParticleState, model: MPSModel, work: Workspace, dt: float) -> S
                              work.neighbors.indices)
     has_pressure = moving | inner | erodible
     everyone = np.ones(state.size, dtype=np.bool_)
+    volume = state.volumes  # None unless the walls have guards (Fig. 3): the fast path
     nb = work.neighbors
     lap("neighbors")
 
     gap = wall_gap(state.position, nb.indptr, nb.indices, moving, state.wall_depth, period)
-    gdot, eta = effective_viscosity(state, model, nb, moving, gap, period)
+    gdot, eta = effective_viscosity(state, model, nb, moving, gap, period, volume)
     state.shear_rate, state.viscosity = gdot, eta
     lap("rheology")
     viscous = None
@@ -152,7 +153,7 @@ def step(state: ParticleState, model: MPSModel, work: Workspace, dt: float) -> S
                                   model.re_laplacian, ll.n0, ll.lam, d,
                                   model.viscosity_mean == "midpoint", gdot, state.pressure,
                                   model.law_parameters, state.wall_depth, gap,
-                                  model.wall_mirror_beta_max, period)
+                                  model.wall_mirror_beta_max, period, volume)
     r_star = advance_positions(state.position, u_star, moving, dt)
     if periodic:
         wrap_positions(r_star, work.lo, period, moving)
@@ -168,7 +169,7 @@ def step(state: ParticleState, model: MPSModel, work: Workspace, dt: float) -> S
     lap("explicit")
 
     n_star, count = number_density(r_star, nb.indptr, nb.indices, has_pressure, everyone,
-                                   model.re_density, period)
+                                   model.re_density, period, volume)
     surface = detect_free_surface(n_star, count, has_pressure, ld.n0, ld.count,
                                   model.surface_beta, model.surface_beta_count)
     lap("density")
@@ -177,12 +178,13 @@ def step(state: ParticleState, model: MPSModel, work: Workspace, dt: float) -> S
                          number_density=n_star, indptr=nb.indptr, indices=nb.indices,
                          rows=has_pressure, all_particles=everyone, rho=model.density, dt=dt,
                          n0=ld.n0, re=model.re_density, dim=d,
-                         relaxation=model.source_relaxation, period=period)
+                         relaxation=model.source_relaxation, period=period, volume=volume)
     kappa_diag = (ll.lam * ll.n0 / (2.0 * d)) * model.density * model.compressibility / dt**2
     a, b, rows, dirichlet = assemble_ppe(r_star, nb.indptr, nb.indices, has_pressure, surface,
                                          n_star, source, re_lap=model.re_laplacian,
                                          n0_lap=ll.n0, lam=ll.lam, dim=d,
-                                         compressibility_diag=kappa_diag, period=period)
+                                         compressibility_diag=kappa_diag, period=period,
+                                         volume=volume)
     lap("assembly")
 
     p_rows, info = work.solver.solve(a, b, state.pressure[rows])
@@ -195,7 +197,8 @@ def step(state: ParticleState, model: MPSModel, work: Workspace, dt: float) -> S
     pressure = np.zeros(state.size)
     pressure[rows] = p_rows
     grad_p = pressure_gradient(model.pressure_gradient, r_star, pressure, nb.indptr, nb.indices,
-                               moving, has_pressure, model.re_density, ld.n0, d, period)
+                               moving, has_pressure, model.re_density, ld.n0, d, period,
+                               volume)
     u_corr = -dt / model.density * grad_p
     if model.dynamic_stabilisation > 0.0:
         u_corr += dynamic_stabilisation(r_star, u_star + u_corr, nb.indptr, nb.indices, moving,
@@ -275,7 +278,8 @@ def erosion_deposition(state: ParticleState, model: MPSModel, nb: NeighborList,
 
 def effective_viscosity(state: ParticleState, model: MPSModel, nb: NeighborList,
                         moving: np.ndarray, gap: np.ndarray,
-                        period: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+                        period: np.ndarray | None,
+                        volume: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Shear rate (1/s) and eta' (Pa s) per particle at the start of the step (Eq. 22 with the
     pressure of the previous step in tau0). Fixed particles get eta' = 0 (unused)."""
     eta0 = model.dynamic_viscosity
@@ -284,7 +288,7 @@ def effective_viscosity(state: ParticleState, model: MPSModel, nb: NeighborList,
     gdot = shear_rate(state.position, state.velocity, nb.indptr, nb.indices, moving,
                       model.re_shear_rate, model.lattice_shear_rate.n0, model.dim,
                       state.wall_depth,
-                      gap, model.wall_mirror_beta_max, period)
+                      gap, model.wall_mirror_beta_max, period, volume)
     eta = model.rheology.viscosity(gdot, state.pressure, eta0)
     eta[~moving] = 0.0
     return gdot, eta
@@ -309,7 +313,8 @@ def implicit_viscous_velocity(state, model, work, nb, moving, eta, gap, dt):
                                     dim=model.dim, pair_mean=model.viscosity_mean,
                                     shear_rate=state.shear_rate, pressure=state.pressure,
                                     law=model.law_parameters, wall_depth=state.wall_depth, gap=gap,
-                                    beta_max=model.wall_mirror_beta_max, period=work.period)
+                                    beta_max=model.wall_mirror_beta_max, period=work.period,
+                                    volume=state.volumes)
     u_star = state.velocity.copy()
     total = SolveInfo(0, 0.0, True, 0.0, 0.0, False)
     components = (0, 2) if model.dim == 2 else (0, 1, 2)

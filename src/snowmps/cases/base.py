@@ -27,3 +27,13 @@ class Case:
     # the grid of the peak-value rasters and the cosine of the terrain slope per cell
     # (output/rasters.py); None: 2 l0 cells over the walls' extent, flat
     raster: tuple | None = None
+
+    def __post_init__(self) -> None:
+        # Fig. 3 wall layout: refine the walls' face layer once (a state restored from a
+        # checkpoint already carries the refined particles and their volumes)
+        if self.model.wall_refinement == 2 and self.state.volumes is None:
+            from ..geometry import refine_wall_face
+
+            m = self.model
+            self.state = refine_wall_face(self.state, m.spacing, m.dim, m.periodic_lo,
+                                          m.periodic_length)

@@ -15,14 +15,15 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from ..operators import displacement, weight
+from ..operators import displacement, share, weight
 
 
 @nb.njit(cache=True)
 def obstacle_forces(position, pressure, moving, tag, indptr, indices, n_tags, re, n0, dim,
-                    volume, period):
+                    volume, period, relative_volume=None):
     """(n_tags, 3) forces (N; N per metre of width in 2D) on the tagged obstacles, and the
-    largest pressure (Pa) on each obstacle's particles in contact with snow."""
+    largest pressure (Pa) on each obstacle's particles in contact with snow. ``volume`` is
+    l0^d; ``relative_volume`` the particles' omega (operators module), None = 1."""
     force = np.zeros((n_tags, 3))
     peak = np.zeros(n_tags)
     c = volume * dim / n0
@@ -39,7 +40,7 @@ def obstacle_forces(position, pressure, moving, tag, indptr, indices, n_tags, re
             r = np.sqrt(r2)
             if r >= re:
                 continue
-            f = c * (pressure[i] + pressure[j]) * weight(r, re) / r2
+            f = c * (pressure[i] + pressure[j]) * weight(r, re) * share(relative_volume, j) / r2
             # force on i is -f r_ij; on the obstacle +f r_ij
             force[t, 0] += f * dx
             force[t, 1] += f * dy

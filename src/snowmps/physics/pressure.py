@@ -14,6 +14,10 @@ Dirichlet particle (fluid sealed off by walls) would make the matrix singular: t
 lowest number density in such a group is made Dirichlet, which fixes the free constant of its
 pressure.
 
+With particle volumes omega (wall particles closer than l0, Fig. 3; :mod:`snowmps.operators`)
+every w_ij becomes omega_j w_ij and row i is multiplied by omega_i, so the matrix stays
+symmetric: omega_i omega_j w_ij off the diagonal, and the right-hand side omega_i b_i.
+
 Source terms S (named plug-ins, see :data:`SOURCE_TERMS`):
 
 ``koshizuka-oka``
@@ -33,14 +37,15 @@ import numba as nb
 import numpy as np
 import scipy.sparse as sp
 
-from ..operators import (as_period, close_pair, displacement, divergence, gradient_from,
+from ..operators import (as_period, close_pair, displacement, divergence, gradient_from, share,
                          weight)
 
 SOURCE_TERMS = ("koshizuka-oka", "tanaka-masunaga")
 
 
 def source_term(name: str, *, position, velocity, number_density, indptr, indices, rows,
-                all_particles, rho, dt, n0, re, dim, relaxation, period=None) -> np.ndarray:
+                all_particles, rho, dt, n0, re, dim, relaxation, period=None,
+                volume=None) -> np.ndarray:
     """Right-hand side S of lap p = S for the named source term (see module docstring).
     ``period``: periodic box lengths (m, 0 = open axis), see :mod:`snowmps.operators`."""
     density_error = (number_density - n0) / n0
@@ -48,7 +53,7 @@ def source_term(name: str, *, position, velocity, number_density, indptr, indice
         s = -relaxation * rho / dt**2 * density_error
     elif name == "tanaka-masunaga":
         div = divergence(position, velocity, indptr, indices, rows, all_particles, re, n0, dim,
-                         as_period(period))
+                         as_period(period), volume)
         s = rho / dt * div - relaxation * rho / dt**2 * density_error
     else:
         raise ValueError(f"unknown pressure source term {name!r}; valid: {', '.join(SOURCE_TERMS)}")
@@ -89,7 +94,7 @@ def _row_counts(position, indptr, indices, has_pressure, dirichlet, index, re, p
 
 @nb.njit(parallel=True, cache=True)
 def _fill_rows(position, indptr, indices, has_pressure, dirichlet, index, re, diag_extra,
-               dirichlet_diag, a_ptr, a_idx, a_val, period):
+               dirichlet_diag, a_ptr, a_idx, a_val, period, volume):
     n = position.shape[0]
     for i in nb.prange(n):
         if not has_pressure[i]:
@@ -100,7 +105,8 @@ def _fill_rows(position, indptr, indices, has_pressure, dirichlet, index, re, di
             a_idx[p] = row
             a_val[p] = dirichlet_diag
             continue
-        diag = diag_extra
+        own = share(volume, i)  # row i scaled by omega_i: symmetric
+        diag = diag_extra * own
         q = p + 1
         for k in range(indptr[i], indptr[i + 1]):
             j = indices[k]
@@ -110,7 +116,7 @@ def _fill_rows(position, indptr, indices, has_pressure, dirichlet, index, re, di
             r = np.sqrt(dx * dx + dy * dy + dz * dz)
             if r >= re:
                 continue
-            w = weight(r, re)
+            w = weight(r, re) * share(volume, j) * own
             diag += w
             if not dirichlet[j]:
                 a_idx[q] = index[j]
@@ -187,13 +193,15 @@ def _pin_groups(a_ptr, a_idx, ungrounded, number_density_rows):
 
 
 def assemble_ppe(position, indptr, indices, has_pressure, dirichlet, number_density, source,
-                 *, re_lap, n0_lap, lam, dim, compressibility_diag=0.0, period=None):
+                 *, re_lap, n0_lap, lam, dim, compressibility_diag=0.0, period=None,
+                 volume=None):
     """Assemble the PPE as CSR over the pressure-carrying particles.
 
     Returns (A, b, rows, dirichlet) where ``rows`` are the particle indices of the matrix rows
     (in particle order) and ``dirichlet`` is the final Dirichlet mask (free surface plus one
     pin per otherwise singular group). Dirichlet rows are ``n0_lap * p_i = 0``.
-    ``period``: periodic box lengths (m, 0 = open axis), see :mod:`snowmps.operators`.
+    ``period``: periodic box lengths (m, 0 = open axis), see :mod:`snowmps.operators`;
+    ``volume``: the particles' omega (module docstring), None = 1.
     """
     period = as_period(period)
     dirichlet = dirichlet & has_pressure
@@ -207,7 +215,7 @@ def assemble_ppe(position, indptr, indices, has_pressure, dirichlet, number_dens
         a_idx = np.empty(a_ptr[-1], dtype=np.int32)
         a_val = np.empty(a_ptr[-1])
         _fill_rows(position, indptr, indices, has_pressure, dirichlet, index, re_lap,
-                   compressibility_diag, n0_lap, a_ptr, a_idx, a_val, period)
+                   compressibility_diag, n0_lap, a_ptr, a_idx, a_val, period, volume)
         ungrounded = _ungrounded(a_ptr, a_idx, a_val)
         if not ungrounded.any():
             break
@@ -215,6 +223,8 @@ def assemble_ppe(position, indptr, indices, has_pressure, dirichlet, number_dens
         dirichlet = dirichlet.copy()
         dirichlet[rows[pins]] = True
     b = -(lam * n0_lap / (2.0 * dim)) * source[rows]
+    if volume is not None:
+        b *= volume[rows]
     b[dirichlet[rows]] = 0.0
     a = sp.csr_matrix((a_val, a_idx, a_ptr), shape=(m, m))
     a.has_sorted_indices = False
@@ -245,7 +255,7 @@ def local_minimum_pressure(position, pressure, indptr, indices, has_pressure, re
 
 
 def pressure_gradient(name, position, pressure, indptr, indices, moving, has_pressure, re, n0,
-                      dim, period=None):
+                      dim, period=None, volume=None):
     """Eq. 4 applied to p for moving particles.
 
     ``koshizuka-oka``: p_i in Eq. 4 is replaced by the local minimum p^_i (Koshizuka & Oka
@@ -267,7 +277,7 @@ def pressure_gradient(name, position, pressure, indptr, indices, moving, has_pre
         reference = local_minimum_pressure(position, pressure, indptr, indices, has_pressure, re,
                                            period)
     return gradient_from(position, pressure, reference, indptr, indices, moving, has_pressure,
-                         re, n0, dim, period)
+                         re, n0, dim, period, volume)
 
 
 @nb.njit(parallel=True, cache=True)

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
-from ..operators import displacement, weight
+from ..operators import displacement, share, weight
 from .walls import wall_factor
 
 RHEOLOGIES = ("newtonian", "bingham", "bingham_dilatant")
@@ -140,7 +140,7 @@ def effective_viscosity(shear_rate, pressure, law):
 
 @nb.njit(parallel=True, cache=True)
 def shear_rate(position, velocity, indptr, indices, rows, re, n0, dim, wall_depth, gap,
-               beta_max, period):
+               beta_max, period, volume=None):
     """gdot_i = sqrt(2 D:D) with grad u from Eq. 4 (every neighbour within r_e counts; wall
     particles with a depth carry the mirrored no-slip velocity of physics/viscosity.py, others
     their own, normally zero, velocity)."""
@@ -158,7 +158,7 @@ def shear_rate(position, velocity, indptr, indices, rows, re, n0, dim, wall_dept
             r = np.sqrt(r2)
             if r >= re:
                 continue
-            f = weight(r, re) / r2
+            f = weight(r, re) * share(volume, j) / r2
             b = wall_factor(gap[i], wall_depth[j], beta_max)
             ux = (velocity[j, 0] - b * velocity[i, 0]) * f
             uy = (velocity[j, 1] - b * velocity[i, 1]) * f

@@ -39,7 +39,7 @@ import numba as nb
 import numpy as np
 import scipy.sparse as sp
 
-from ..operators import as_period, displacement, weight
+from ..operators import as_period, displacement, share, weight
 from .rheology import law_viscosity
 from .walls import wall_factor
 
@@ -62,7 +62,7 @@ def _pair_viscosity(eta, i, j, moving_j, midpoint, gdot, pressure, law):
 @nb.njit(parallel=True, cache=True)
 def predict_velocity(position, velocity, indptr, indices, moving, eta, rho, gravity, dt,
                      re_lap, n0_lap, lam, dim, midpoint, gdot, pressure, law, wall_depth, gap,
-                     beta_max, period):
+                     beta_max, period, volume=None):
     """Explicit Eq. 10 with a per-particle viscosity eta (Pa s) and the pair viscosity of
     ``midpoint`` (else harmonic; gdot, pressure, law as in physics/rheology.py); returns u*
     (rows of fixed particles keep their velocity)."""
@@ -81,7 +81,8 @@ def predict_velocity(position, velocity, indptr, indices, moving, eta, rho, grav
                 dx, dy, dz = displacement(position, i, j, period)
                 r = np.sqrt(dx * dx + dy * dy + dz * dz)
                 if r < re_lap:
-                    f = weight(r, re_lap) * _pair_viscosity(eta, i, j, moving[j], midpoint, gdot, pressure, law)
+                    f = (weight(r, re_lap) * share(volume, j)
+                         * _pair_viscosity(eta, i, j, moving[j], midpoint, gdot, pressure, law))
                     b = 1.0 if moving[j] else wall_factor(gap[i], wall_depth[j], beta_max)
                     lx += (velocity[j, 0] - b * velocity[i, 0]) * f
                     ly += (velocity[j, 1] - b * velocity[i, 1]) * f
@@ -114,7 +115,7 @@ def _viscous_row_counts(position, indptr, indices, moving, index, re_lap, period
 @nb.njit(parallel=True, cache=True)
 def _viscous_fill(position, velocity, indptr, indices, moving, index, eta, scale, gravity, dt,
                   re_lap, midpoint, gdot, pressure, law, wall_depth, gap, beta_max, period,
-                  a_ptr, a_idx, a_val, rhs):
+                  a_ptr, a_idx, a_val, rhs, volume):
     n = position.shape[0]
     for i in nb.prange(n):
         if not moving[i]:
@@ -132,7 +133,9 @@ def _viscous_fill(position, velocity, indptr, indices, moving, index, eta, scale
             r = np.sqrt(dx * dx + dy * dy + dz * dz)
             if r >= re_lap:
                 continue
-            c = scale * weight(r, re_lap) * _pair_viscosity(eta, i, j, moving[j], midpoint, gdot, pressure, law)
+            # omega_j < 1 only for fixed (wall) particles, so moving pairs stay symmetric
+            c = (scale * weight(r, re_lap) * share(volume, j)
+                 * _pair_viscosity(eta, i, j, moving[j], midpoint, gdot, pressure, law))
             if moving[j]:
                 diag += c
                 a_idx[q] = index[j]
@@ -153,7 +156,7 @@ def _viscous_fill(position, velocity, indptr, indices, moving, index, eta, scale
 def assemble_viscous(position, velocity, indptr, indices, moving, eta, *, rho, gravity, dt,
                      re_lap, n0_lap, lam, dim, pair_mean="harmonic", shear_rate=None,
                      pressure=None, law=None, wall_depth=None, gap=None, beta_max=1.0,
-                     period=None):
+                     period=None, volume=None):
     """Backward-Euler viscous system over the moving particles (``pair_mean`` "midpoint"
     needs the particles' shear rate and pressure and the law's parameters).
 
@@ -187,7 +190,7 @@ def assemble_viscous(position, velocity, indptr, indices, moving, eta, *, rho, g
     scale = dt * 2.0 * dim / (lam * n0_lap * rho)
     _viscous_fill(position, velocity, indptr, indices, moving, index, eta, scale,
                   np.asarray(gravity, float), dt, re_lap, midpoint, gdot, pressure, law,
-                  wall_depth, gap, float(beta_max), period, a_ptr, a_idx, a_val, rhs)
+                  wall_depth, gap, float(beta_max), period, a_ptr, a_idx, a_val, rhs, volume)
     a = sp.csr_matrix((a_val, a_idx, a_ptr), shape=(m, m))
     a.has_sorted_indices = False
     return a, rhs, rows

@@ -45,7 +45,8 @@ def build_model(sc: Scenario) -> MPSModel:
                                   contact_distance=sc.erosion.contact_distance_l0),
         courant=n.courant, gravity_courant=n.gravity_courant, max_dt=n.max_dt_s,
         radius_density=n.radius_density_l0, radius_laplacian=n.radius_laplacian_l0,
-        solver=n.pressure_solver, solver_rtol=n.pressure_rtol, viscous_scheme=n.viscous_scheme)
+        solver=n.pressure_solver, solver_rtol=n.pressure_rtol, viscous_scheme=n.viscous_scheme,
+        wall_refinement=n.wall_refinement)
 
 
 def _release(r, t, slope_deg, width, l0, dim, lift):

@@ -190,6 +190,8 @@ def estimate_particles(sc: Scenario, base_dir: Path | None = None) -> dict:
     snow = _release_volume(sc, base_dir) / l0 ** dim
     solids = sum(_obstacle_volume(o, k, sc, base_dir, layers)
                  for k, o in enumerate(sc.obstacles)) / l0 ** dim
+    if sc.numerics.wall_refinement == 2:  # guards: 2^(d-1) - 1 more per face particle
+        walls *= 1.0 + (2 ** (dim - 1) - 1) / layers
     counts = dict(snow=int(snow), cover=int(cover), walls=int(walls), obstacles=int(solids))
     counts["total"] = sum(counts.values())
     return counts

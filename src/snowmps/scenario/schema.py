@@ -62,6 +62,9 @@ class Numerics(Strict):
     pressure_rtol: float = Field(1e-8, gt=0, lt=1, description="relative residual of the "
                                  "pressure solve")
     viscous_scheme: Literal["auto", "explicit", "implicit"] = "auto"
+    wall_refinement: Literal[1, 2] = Field(1, description="2: the wall face at l0/2 spacing "
+                                           "against leakage (the paper's Fig. 3; "
+                                           "docs/numerics.md)")
 
 
 class Chute(Strict):
