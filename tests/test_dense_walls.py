@@ -161,3 +161,36 @@ def test_scenario_option_and_its_errors():
     bad.setdefault("numerics", {})["wall_refinement"] = 3
     with pytest.raises(ScenarioError, match="numerics.wall_refinement"):
         parse_scenario(bad)
+
+
+def test_dense_face_on_dem_terrain():
+    """On AvaFrame's parabolic track the face gets close to 3 guards per face particle (fewer
+    where the slope shears the face squares), none near the snow or on another particle."""
+    from scipy.spatial import cKDTree
+
+    path = scenario_path("field-parabola")
+    data = tomllib.loads(path.read_text())
+    data["spacing_m"] = 1.0
+    data.setdefault("numerics", {})["wall_refinement"] = 2
+    case = build_case(parse_scenario(data), path.parent)
+    s, l0 = case.state, 1.0
+    g = _guards(s)
+    face = (s.kind == Kind.INNER_WALL) & (s.wall_depth < l0)
+    assert 2.4 * face.sum() < g.sum() < 3.0 * face.sum()
+    snow = np.isin(s.kind, (Kind.MOVING, Kind.ERODIBLE))
+    assert cKDTree(s.position[snow]).query(s.position[g])[0].min() > 0.9 * l0
+    others = cKDTree(s.position[~g]).query(s.position[g])[0]
+    assert others.min() > 0.25 * l0 and np.median(others) == pytest.approx(0.5 * l0, rel=0.2)
+
+
+def test_snapshots_mark_the_guards(tmp_path):
+    import meshio
+
+    from snowmps.output.vtu import write_vtu
+
+    dense = hydrostatic(dim=2, spacing=0.05, wall_refinement=2).state
+    write_vtu(tmp_path / "dense.vtu", dense)
+    write_vtu(tmp_path / "plain.vtu", hydrostatic(dim=2, spacing=0.05).state)
+    volume = meshio.read(tmp_path / "dense.vtu").point_data["relative_volume"]
+    assert (volume == 0).sum() == _guards(dense).sum() > 0
+    assert "relative_volume" not in meshio.read(tmp_path / "plain.vtu").point_data
