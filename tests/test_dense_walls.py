@@ -18,6 +18,7 @@ from snowmps.scenario.load import parse_scenario, scenario_path
 from snowmps.scenario.resources import estimate_particles
 from snowmps.simulation import Simulation
 from snowmps.state import Kind
+from snowmps.validate.wall_leak import impact
 
 
 def _guards(state):
@@ -89,38 +90,12 @@ def test_ppe_with_particle_volumes_stays_symmetric():
     np.testing.assert_allclose(b, b1 * vol[rows])
 
 
-def _impact(ref, speed=50.0, angle_deg=45.0):
-    """A water slab thrown obliquely at the floor of a 3D tank: the lowest height above the
-    floor face (in l0) any particle reaches, and the count that ends beyond a wall."""
-    l0 = 0.02
-    case = hydrostatic(dim=3, spacing=l0, height=5 * l0, width=12 * l0,
-                       end_time=6 * l0 / speed + 0.004, freeboard=30, wall_refinement=ref)
-    st = case.state
-    fluid = st.kind == Kind.MOVING
-    st.position[fluid, 2] += 3 * l0
-    a = np.radians(angle_deg)
-    st.velocity[fluid, 0] = speed * np.sin(a)
-    st.velocity[fluid, 2] = -speed * np.cos(a)
-    lowest = [np.inf]
-
-    def record(sim, info):
-        lowest[0] = min(lowest[0], sim.state.position[sim.state.kind == Kind.MOVING, 2].min())
-
-    sim = Simulation(case, None, progress=False, callbacks=[record])
-    sim.run()
-    p = sim.state.position[sim.state.kind == Kind.MOVING]
-    w = case.parameters["width"]
-    out = ((p < 0) | (p > np.array([w, w, np.inf]))).any(axis=1).sum()
-    return lowest[0] / l0, int(out), sim.removed_total["moving"]
-
-
 def test_dense_face_keeps_an_oblique_impact_off_the_wall():
     """Measured: the plain face lets particles down to 0.23 l0 above it (between its
     particles), the dense one to 0.43 l0; neither leaks (docs/numerics.md)."""
-    plain, out_plain, removed_plain = _impact(1)
-    dense, out_dense, removed_dense = _impact(2)
-    assert out_plain == out_dense == removed_plain == removed_dense == 0
-    assert plain < 0.3 and dense > 0.4
+    plain, dense = impact(3, 1, 50.0, 45.0), impact(3, 2, 50.0, 45.0)
+    assert plain["beyond"] == dense["beyond"] == plain["removed"] == dense["removed"] == 0
+    assert plain["lowest_l0"] < 0.3 and dense["lowest_l0"] > 0.4
 
 
 def test_still_tank_with_dense_walls_is_the_plain_run_and_resumes(tmp_path):
