@@ -87,6 +87,8 @@ def main() -> None:
     p.add_argument("--solver", default=None)
     p.add_argument("--rtol", type=float, default=None)
     p.add_argument("--radius-laplacian", type=float, default=None)
+    p.add_argument("--preconditioner-radius", type=float, default=None,
+                   help="r_e (l0) of the matrix the AMG hierarchy is built on (default 2.1)")
     p.add_argument("--viscous-scheme", default=None, choices=("auto", "explicit", "implicit"),
                    help="force the viscous scheme (default auto: explicit for water)")
     p.add_argument("--advance-to", type=float, default=0.0,
@@ -101,6 +103,8 @@ def main() -> None:
         options["solver_rtol"] = args.rtol
     if args.radius_laplacian:
         options["radius_laplacian"] = args.radius_laplacian
+    if args.preconditioner_radius:
+        options["preconditioner_radius"] = args.preconditioner_radius
     if args.viscous_scheme:
         options["viscous_scheme"] = args.viscous_scheme
     if args.one:
@@ -114,6 +118,7 @@ def main() -> None:
                "--advance-to", str(args.advance_to)]
         for flag, val in (("--solver", args.solver), ("--rtol", args.rtol),
                           ("--radius-laplacian", args.radius_laplacian),
+                          ("--preconditioner-radius", args.preconditioner_radius),
                           ("--viscous-scheme", args.viscous_scheme)):
             if val:
                 cmd += [flag, str(val)]

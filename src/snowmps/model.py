@@ -56,6 +56,10 @@ class MPSModel:
     diffusion_number: float = 0.1  # dt <= D l0^2 / nu while viscosity is explicit
     max_dt: float = 0.01  # s (the paper's maximum time step)
     solver: str = "amg-cg"
+    # r_e (in l0) of the PPE that amg-cg builds its hierarchy on: the sparser 2.1 l0 matrix
+    # preconditions the 3.1 l0 system at half the cost (docs/performance.md); the system
+    # solved is unchanged. >= radius_laplacian: the system's own matrix.
+    preconditioner_radius: float = 2.1
     solver_rtol: float = 1e-8
     solver_maxiter: int = 2000
     # Fig. 3 (Saito et al. 2012): 2 = the wall layer facing the snow refined to l0/2 along
@@ -111,7 +115,8 @@ class MPSModel:
         if self.dynamic_stabilisation < 0.0 or not 0.0 < self.ds_relaxation <= 1.0:
             raise ValueError("dynamic_stabilisation must be >= 0 l0 and ds_relaxation in (0, 1], "
                              f"got {self.dynamic_stabilisation}, {self.ds_relaxation}")
-        for name in ("radius_density", "radius_laplacian", "radius_shear_rate"):
+        for name in ("radius_density", "radius_laplacian", "radius_shear_rate",
+                     "preconditioner_radius"):
             if not 1.0 < getattr(self, name) <= 5.0:
                 raise ValueError(f"{name} must be in (1, 5] l0, got {getattr(self, name)}")
         object.__setattr__(self, "gravity", tuple(float(g) for g in self.gravity))

@@ -37,7 +37,7 @@ import numpy as np
 
 from .model import MPSModel
 from .neighbors import NeighborList, cell_order
-from .operators import number_density, wrap_positions
+from .operators import lattice_constants, number_density, wrap_positions
 from .physics.collision import collide
 from .physics.erosion import apply_transitions, transitions
 from .physics.pressure import (assemble_ppe, dynamic_stabilisation, pressure_gradient,
@@ -187,7 +187,16 @@ def step(state: ParticleState, model: MPSModel, work: Workspace, dt: float) -> S
                                          volume=volume)
     lap("assembly")
 
-    p_rows, info = work.solver.solve(a, b, state.pressure[rows])
+    sparse = None
+    if model.preconditioner_radius < model.radius_laplacian:
+        def sparse():  # the same rows with the smaller radius, for the AMG hierarchy only
+            re = model.preconditioner_radius * model.spacing
+            lc = lattice_constants(model.spacing, re, d)
+            return assemble_ppe(r_star, nb.indptr, nb.indices, has_pressure, dirichlet, n_star,
+                                source, re_lap=re, n0_lap=lc.n0, lam=lc.lam, dim=d,
+                                compressibility_diag=kappa_diag * lc.lam * lc.n0
+                                / (ll.lam * ll.n0), period=period, volume=volume)[0]
+    p_rows, info = work.solver.solve(a, b, state.pressure[rows], sparse)
     seconds["setup"] += info.setup_seconds
     seconds["solve"] += info.solve_seconds
     clock = time.perf_counter()

@@ -5,7 +5,10 @@
     (Vanek, Mandel & Brezina 1996). Building the hierarchy costs several solves, so it is
     kept while the matrix keeps its size and the iteration count stays below
     ``rebuild_factor`` times the count right after the last build; any SPD preconditioner keeps
-    CG exact, a stale one only converges more slowly.
+    CG exact, a stale one only converges more slowly. The hierarchy may be built on another,
+    spectrally equivalent matrix (``solve(..., preconditioner_matrix=...)``): the step passes
+    the same PPE assembled with a smaller Laplacian radius (``MPSModel.preconditioner_radius``),
+    whose V-cycle is about 3.5 times cheaper for 1.5 times the iterations (docs/performance.md).
 ``jacobi-cg``
     A compiled CG with diagonal (Jacobi) preconditioning: cheap iterations, but their number
     grows with the domain size in particles.
@@ -143,19 +146,26 @@ class PressureSolver:
         """Forget the preconditioner (particles were reordered or removed)."""
         self._hierarchy = None
 
-    def solve(self, a, b, x0) -> tuple[np.ndarray, SolveInfo]:
+    def solve(self, a, b, x0, preconditioner_matrix=None) -> tuple[np.ndarray, SolveInfo]:
+        """Solve A x = b from x0. ``preconditioner_matrix``: a callable giving the SPD matrix
+        (same size as A) to build the AMG hierarchy on, called only when one is built;
+        None = A itself."""
         if self.method == "jacobi-cg":
             t0 = time.perf_counter()
             x, it, res = jacobi_cg(a.indptr, a.indices, a.data, b, x0, self.rtol, self.maxiter)
             return x, SolveInfo(it, res, res <= self.rtol, 0.0, time.perf_counter() - t0, False)
-        return self._solve_amg(a, b, x0)
+        return self._solve_amg(a, b, x0, preconditioner_matrix)
 
-    def _solve_amg(self, a, b, x0):
+    def _solve_amg(self, a, b, x0, preconditioner_matrix=None):
         setup = 0.0
         rebuilt = False
         if self._hierarchy is None or self._hierarchy.levels[0].A.shape != a.shape:
             t0 = time.perf_counter()
-            self._hierarchy = _deterministic_hierarchy(a)
+            base = a if preconditioner_matrix is None else preconditioner_matrix()
+            if base.shape != a.shape:
+                raise ValueError(f"preconditioner matrix {base.shape} does not match the "
+                                 f"system {a.shape}")
+            self._hierarchy = _deterministic_hierarchy(base)
             setup = time.perf_counter() - t0
             rebuilt = True
             self.setups += 1
