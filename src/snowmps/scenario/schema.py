@@ -61,6 +61,10 @@ class Numerics(Strict):
     pressure_solver: Literal["amg-cg", "jacobi-cg"] = "amg-cg"
     pressure_rtol: float = Field(1e-8, gt=0, lt=1, description="relative residual of the "
                                  "pressure solve")
+    preconditioner_radius_l0: float = Field(2.1, gt=1, le=5, description="r_e of the PPE that "
+                                            "amg-cg builds its preconditioner on (docs/"
+                                            "performance.md); >= radius_laplacian_l0: the "
+                                            "system itself")
     viscous_scheme: Literal["auto", "explicit", "implicit"] = "auto"
     wall_refinement: Literal[1, 2] = Field(1, description="2: the wall face at l0/2 spacing "
                                            "against leakage (the paper's Fig. 3; "
