@@ -19,15 +19,7 @@ from snowmps.cases.tanks import hydrostatic
 from snowmps.diagnostics import kinetic_energy
 from snowmps.simulation import Simulation, SimulationError
 from snowmps.state import Kind
-
-
-def _value(text: str):
-    for kind in (int, float):
-        try:
-            return kind(text)
-        except ValueError:
-            pass
-    return text
+from with_options import parse_options  # validation/ is the script's folder
 
 
 def main() -> None:
@@ -35,7 +27,7 @@ def main() -> None:
     ap.add_argument("options", nargs="*", help="MPSModel field=value")
     ap.add_argument("--end-time", type=float, default=1.5)
     args = ap.parse_args()
-    options = {k: _value(v) for k, v in (o.split("=", 1) for o in args.options)}
+    options = parse_options(args.options)
     l0 = 0.01
     case = hydrostatic(dim=2, spacing=l0, height=0.5, width=0.5, end_time=args.end_time,
                        **options)

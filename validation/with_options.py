@@ -33,13 +33,18 @@ def _value(text: str):
     return text
 
 
+def parse_options(items) -> dict:
+    """``["name=value", ...]`` as MPSModel keyword arguments (ints and floats converted)."""
+    return {k: _value(v) for k, v in (item.split("=", 1) for item in items)}
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("options", nargs="+", help="MPSModel field=value")
     ap.add_argument("--only", nargs="+", choices=[j[0] for j in JOBS])
     ap.add_argument("--out", type=Path, default=Path("validation/output/options"))
     args = ap.parse_args()
-    opts = dict((k, _value(v)) for k, v in (o.split("=", 1) for o in args.options))
+    opts = parse_options(args.options)
     failed = 0
     for name, module, dim in JOBS:
         if args.only and name not in args.only:
