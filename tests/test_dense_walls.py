@@ -169,3 +169,16 @@ def test_snapshots_mark_the_guards(tmp_path):
     volume = meshio.read(tmp_path / "dense.vtu").point_data["relative_volume"]
     assert (volume == 0).sum() == _guards(dense).sum() > 0
     assert "relative_volume" not in meshio.read(tmp_path / "plain.vtu").point_data
+
+
+def test_dense_face_closes_across_a_periodic_boundary():
+    from snowmps.cases.periodic import bingham_poiseuille
+
+    case = bingham_poiseuille(dim=2, spacing=0.005, half_width=0.05, end_time=0.1,
+                              wall_refinement=2)
+    s, length = case.state, case.model.periodic_length[0]
+    g = _guards(s)
+    face = (s.kind == Kind.INNER_WALL) & (s.wall_depth < 0.005)
+    assert g.sum() == face.sum()  # a closed ring: as many gaps as face particles
+    x = s.position[g, 0]
+    assert (x >= 0).all() and (x < length).all() and np.isclose(x, 0.0, atol=1e-12).sum() == 2
