@@ -196,7 +196,7 @@ def refine_wall_face(state, spacing: float, dim: int, period_lo=None, period_len
     The added particles are *guards*: dummy-wall particles with no volume
     (``relative_volume`` 0), so they take part in the collision and dynamic-stabilisation
     pushes (which act on every neighbour) but in none of the MPS sums (Eqs. 4, 5, 7), and
-    carry no pressure. Measured reasons (docs/numerics.md, "Dense walls"): added particles
+    carry no pressure. Measured reasons (docs/numerics.md, "Dense wall face"): added particles
     with a full volume raise n beside the wall by ~30 % and a still tank blows up at once;
     with a volume of 2^-(d-1) each (the face's volume shared out) n is right to 0.2 % but
     Eq. 4 loses the lattice symmetry it relies on, and the water column beside a side wall
@@ -257,23 +257,12 @@ def refine_wall_face(state, spacing: float, dim: int, period_lo=None, period_len
         cand, pairs = cand[first], pairs[first]
     face_ids = np.flatnonzero(face)
     a, b = face_ids[pairs[:, 0]], face_ids[pairs[:, 1]]
-    m = len(cand)
-    guards = {
-        "position": cand,
-        "velocity": np.zeros((m, 3)),
-        "kind": np.full(m, Kind.DUMMY_WALL, dtype=np.int8),
-        "pressure": np.zeros(m),
-        "number_density": np.zeros(m),
-        "particle_id": int(state.particle_id.max()) + 1 + np.arange(m, dtype=np.int64),
-        "free_surface": np.zeros(m, dtype=np.bool_),
-        "shear_rate": np.zeros(m),
-        "viscosity": np.zeros(m),
-        "wall_depth": 0.5 * (depth[a] + depth[b]),
-        "mobilised": np.zeros(m, dtype=np.bool_),
-        "tag": np.where(state.tag[a] == state.tag[b], state.tag[a], -1).astype(np.int16),
-        "relative_volume": np.zeros(m),
-    }
+    guards = ParticleState.from_positions(
+        cand, np.full(len(cand), Kind.DUMMY_WALL, dtype=np.int8), 0.5 * (depth[a] + depth[b]))
+    guards.particle_id += int(state.particle_id.max()) + 1
+    guards.tag = np.where(state.tag[a] == state.tag[b], state.tag[a], -1).astype(np.int16)
+    guards.relative_volume = np.zeros(len(cand))
     names = ("position", "velocity", "kind") + PER_PARTICLE_SCALARS
     return ParticleState(**{k: np.ascontiguousarray(np.concatenate([getattr(state, k),
-                                                                    guards[k]]))
+                                                                    getattr(guards, k)]))
                             for k in names})

@@ -62,8 +62,8 @@ class MPSModel:
     preconditioner_radius: float = 2.1
     solver_rtol: float = 1e-8
     solver_maxiter: int = 2000
-    # Fig. 3 (Saito et al. 2012): 2 = the wall layer facing the snow refined to l0/2 along
-    # the wall against leakage, with volumes that keep n0 (geometry.refine_wall_face); 1 = the
+    # Fig. 3 (Saito et al. 2012): 2 = the wall layer facing the snow completed to l0/2 along
+    # the wall against leakage by volume-less guards (geometry.refine_wall_face); 1 = the
     # plain layout of Fig. 2. Applied when a Case is built.
     wall_refinement: int = 1
     # inner walls take part in the pressure equation only where the snow can reach them

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from functools import partial
 
 import numba
 import numpy as np
@@ -179,7 +180,7 @@ def step(state: ParticleState, model: MPSModel, work: Workspace, dt: float) -> S
                          rows=has_pressure, all_particles=everyone, rho=model.density, dt=dt,
                          n0=ld.n0, re=model.re_density, dim=d,
                          relaxation=model.source_relaxation, period=period, volume=volume)
-    kappa_diag = (ll.lam * ll.n0 / (2.0 * d)) * model.density * model.compressibility / dt**2
+    kappa_diag = _compressibility_diag(model, ll, dt)
     a, b, rows, dirichlet = assemble_ppe(r_star, nb.indptr, nb.indices, has_pressure, surface,
                                          n_star, source, re_lap=model.re_laplacian,
                                          n0_lap=ll.n0, lam=ll.lam, dim=d,
@@ -187,15 +188,10 @@ def step(state: ParticleState, model: MPSModel, work: Workspace, dt: float) -> S
                                          volume=volume)
     lap("assembly")
 
-    sparse = None
+    sparse = None  # the same rows with the smaller radius, for the AMG hierarchy only
     if model.preconditioner_radius < model.radius_laplacian:
-        def sparse():  # the same rows with the smaller radius, for the AMG hierarchy only
-            re = model.preconditioner_radius * model.spacing
-            lc = lattice_constants(model.spacing, re, d)
-            return assemble_ppe(r_star, nb.indptr, nb.indices, has_pressure, dirichlet, n_star,
-                                source, re_lap=re, n0_lap=lc.n0, lam=lc.lam, dim=d,
-                                compressibility_diag=kappa_diag * lc.lam * lc.n0
-                                / (ll.lam * ll.n0), period=period, volume=volume)[0]
+        sparse = partial(_preconditioner_matrix, model, dt, r_star, nb, has_pressure,
+                         dirichlet, n_star, source, period, volume)
     p_rows, info = work.solver.solve(a, b, state.pressure[rows], sparse)
     seconds["setup"] += info.setup_seconds
     seconds["solve"] += info.solve_seconds
@@ -227,7 +223,8 @@ def step(state: ParticleState, model: MPSModel, work: Workspace, dt: float) -> S
             eta = model.rheology.viscosity(gdot, pressure, model.dynamic_viscosity)
             eta[~moving] = 0.0
             state.viscosity = eta
-        u_new, viscous = implicit_viscous_velocity(state, model, work, nb, moving, eta, gap, dt)
+        u_new, viscous = implicit_viscous_velocity(state, model, work, nb, moving, eta, gap, dt,
+                                                   volume)
         # the viscous change of velocity also moves the particles: r = r^m + u^(m+1) dt
         state.position = advance_positions(state.position, u_new - state.velocity, moving, dt)
         if periodic:
@@ -244,6 +241,24 @@ def step(state: ParticleState, model: MPSModel, work: Workspace, dt: float) -> S
         lap("erosion")
     return StepInfo(dt, info, collisions, int(dirichlet.sum()), seconds=seconds, viscous=viscous,
                     deposited=deposited, eroded=eroded)
+
+
+def _preconditioner_matrix(model, dt, position, nb, has_pressure, dirichlet, number_density,
+                           source, period, volume):
+    """The step's PPE over the same rows and Dirichlet set, assembled with r_e =
+    ``preconditioner_radius`` (sparser; amg-cg builds its hierarchy on it)."""
+    re = model.preconditioner_radius * model.spacing
+    lc = lattice_constants(model.spacing, re, model.dim)
+    return assemble_ppe(position, nb.indptr, nb.indices, has_pressure, dirichlet, number_density,
+                        source, re_lap=re, n0_lap=lc.n0, lam=lc.lam, dim=model.dim,
+                        compressibility_diag=_compressibility_diag(model, lc, dt),
+                        period=period, volume=volume)[0]
+
+
+def _compressibility_diag(model, lattice, dt):
+    """c = (lambda n0_lap / 2d) rho kappa / dt^2 of the PPE (physics/pressure.py)."""
+    return (lattice.lam * lattice.n0 / (2.0 * model.dim)) * model.density \
+        * model.compressibility / dt**2
 
 
 @numba.njit(parallel=True, cache=True)
@@ -310,7 +325,7 @@ def _use_implicit(model: MPSModel, dt: float, eta: np.ndarray, moving: np.ndarra
     return dt > explicit_limit(eta_max, model.density, model.spacing, model.diffusion_number)
 
 
-def implicit_viscous_velocity(state, model, work, nb, moving, eta, gap, dt):
+def implicit_viscous_velocity(state, model, work, nb, moving, eta, gap, dt, volume=None):
     """Backward-Euler viscous step on the projected velocity (no body force: gravity went in
     before the projection): one SPD system, solved for each velocity component with the
     current velocity as the first guess. Returns (u, SolveInfo summed over components)."""
@@ -323,7 +338,7 @@ def implicit_viscous_velocity(state, model, work, nb, moving, eta, gap, dt):
                                     shear_rate=state.shear_rate, pressure=state.pressure,
                                     law=model.law_parameters, wall_depth=state.wall_depth, gap=gap,
                                     beta_max=model.wall_mirror_beta_max, period=work.period,
-                                    volume=state.volumes)
+                                    volume=volume)
     u_star = state.velocity.copy()
     total = SolveInfo(0, 0.0, True, 0.0, 0.0, False)
     components = (0, 2) if model.dim == 2 else (0, 1, 2)

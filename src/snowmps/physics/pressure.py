@@ -14,9 +14,10 @@ Dirichlet particle (fluid sealed off by walls) would make the matrix singular: t
 lowest number density in such a group is made Dirichlet, which fixes the free constant of its
 pressure.
 
-With particle volumes omega (wall particles closer than l0, Fig. 3; :mod:`snowmps.operators`)
-every w_ij becomes omega_j w_ij and row i is multiplied by omega_i, so the matrix stays
-symmetric: omega_i omega_j w_ij off the diagonal, and the right-hand side omega_i b_i.
+With particle volumes omega (:mod:`snowmps.operators`) every w_ij becomes omega_j w_ij and
+row i is multiplied by omega_i, so the matrix stays symmetric: omega_i omega_j w_ij off the
+diagonal, and the right-hand side omega_i b_i. (The guards of the Fig. 3 wall face have
+omega = 0 and carry no pressure: they are not rows and add nothing to any row.)
 
 Source terms S (named plug-ins, see :data:`SOURCE_TERMS`):
 
