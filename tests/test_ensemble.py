@@ -228,9 +228,18 @@ def test_local_cluster_members_equal_snowmps_run_and_a_failure_is_reported(local
     assert [r["status"] for r in table] == ["finished", "finished", "failed"]
     assert "beyond the slope" in table[2]["error"] and table[2]["runout_m"] == ""
     assert all(float(r["runout_m"]) > 0 and float(r["peak_speed_m_s"]) > 0 for r in table[:2])
+    for r in table[:2]:  # the table's outputs are the member's own summary.json numbers
+        summary = json.loads((local_run["out"] / "members" / r["id"] / "summary.json")
+                             .read_text())
+        assert int(r["steps"]) == summary["steps"]
+        for k in ("runout_m", "peak_speed_m_s"):
+            assert float(r[k]) == pytest.approx(summary["results"][k], rel=1e-7), k
     for name in ("exceedance/pft_gt_0.1.asc", "figures/exceedance_pft.png",
                  "figures/sensitivity.png"):
         assert (local_run["out"] / name).is_file(), name
+    # two finished members: each cell is exceeded by none, one or both of them
+    _, p = read_raster(local_run["out"] / "exceedance" / "pft_gt_0.1.asc")
+    assert set(np.unique(p)) <= {0.0, 0.5, 1.0} and p.max() > 0
     assert "failed members" in local_run["stdout"]
     # each finished member, run alone with `snowmps run` on its scenario file at the same
     # numba thread count, gives the same bits

@@ -162,7 +162,6 @@ def test_avaframe_dam_shapefile_on_the_dem():
     w = s.tag == 0
     p = s.position[w]
     surface = tr.Surface(tr.read_dem(DATA / "avaframe-testCom1DFA/DEM_PF_Topo.asc"))
-    ground = surface.elevation(p[:, 0], p[:, 1])
     assert case.parameters["obstacles"] == ["dam"] and w.sum() > 1000
     # along the line, within its foot: crest 2 m + 60 deg faces of at most ~11 m height
     d = plan_distance(p[:, :2], xy)
@@ -225,6 +224,30 @@ def test_wall_on_a_dem_stands_on_the_terrain(tmp_path):
     assert no_close_pairs(s, l0)
 
 
+def test_dam_file_on_a_dem_reads_the_dem_once(tmp_path, monkeypatch):
+    """A PolyLineZ dam line, crest 2 m above the flat foot of the slope: the same wall as
+    points_m with height_m = 2; the estimate and the build share one read of the DEM."""
+    import shapefile
+
+    dem = write_slope_dem(tmp_path / "slope.asc")
+    with shapefile.Writer(str(tmp_path / "dam"), shapeType=shapefile.POLYLINEZ) as wr:
+        wr.field("id", "N")
+        wr.linez([[[45.0, 10.0, 2.0], [45.0, 30.0, 2.0]]])
+        wr.record(1)
+    reads = []
+    read_dem = tr.read_dem
+    monkeypatch.setattr(tr, "read_dem", lambda path: reads.append(path) or read_dem(path))
+    dam = {"type": "wall", "name": "w", "path": str(tmp_path / "dam.shp"),
+           "crest_thickness_m": 1.0}
+    a = build_case(parse_scenario(dem_scenario(dem, [dam]))).state
+    assert len(reads) == 1
+    wall = {**dam, "path": None, "points_m": [[45, 10], [45, 30]], "height_m": 2.0}
+    b = build_case(parse_scenario(dem_scenario(dem, [wall]))).state
+    # 2 columns within the 1 m crest by 40 along the line, 8 levels from -2 m to the crest
+    assert (a.tag == 0).sum() == 2 * 40 * 8
+    assert np.array_equal(a.position[a.tag == 0], b.position[b.tag == 0])
+
+
 def test_wall_errors_name_the_field(tmp_path):
     base = chute_scenario([])
     for obstacle, field in [
@@ -263,9 +286,13 @@ def test_wall_errors_name_the_field(tmp_path):
           "crest_thickness_m": 0.02}
     with pytest.raises(ScenarioError, match=r"obstacles.0.height_m: required.*no z"):
         build_case(parse_scenario(chute_scenario([nz])))
-    # with height_m the same file builds a wall across the chute
+    # with height_m the same file builds the wall its points give, particle for particle
     s = build_case(parse_scenario(chute_scenario([{**nz, "height_m": 0.06}]))).state
-    assert (s.tag == 0).sum() > 0
+    same = {**off, "points_m": [[4.6, 0.0], [4.6, 0.3]], "height_m": 0.06}
+    t = build_case(parse_scenario(chute_scenario([same]))).state
+    assert (s.tag == 0).sum() == 15 * 3  # across the channel, up to 0.06 m, one column
+    assert np.array_equal(s.position[s.tag == 0], t.position[t.tag == 0])
+    assert np.array_equal(s.wall_depth[s.tag == 0], t.wall_depth[t.tag == 0])
 
 
 # --- STL meshes -------------------------------------------------------------------------
@@ -363,7 +390,7 @@ def test_mesh_dropped_onto_a_slope_matches_a_box(tmp_path):
     rest on the highest ground under them, reach down to the wall-layer depth, and give the
     same particles; their depths agree within the mesh's sampling."""
     dem = write_slope_dem(tmp_path / "slope.asc")
-    stl = write_stl(tmp_path / "cube.stl", cube([0, 0, 0], [3, 3, 3]))
+    write_stl(tmp_path / "cube.stl", cube([0, 0, 0], [3, 3, 3]))
     l0 = 0.5
     mesh = {"type": "mesh", "name": "m", "path": "cube.stl", "offset_m": [30.0, 18.0, -50.0],
             "on_terrain": True}
@@ -420,7 +447,7 @@ def test_obstacles_on_a_dem_run_and_report_their_forces(tmp_path):
 
     import tomli_w
 
-    dem = write_slope_dem(tmp_path / "slope.asc")
+    write_slope_dem(tmp_path / "slope.asc")
     write_stl(tmp_path / "cube.stl", cube([0, 0, 0], [2, 2, 2]))
     wall = {"type": "wall", "name": "wall", "points_m": [[50, 12], [50, 22]], "height_m": 3.0,
             "crest_thickness_m": 1.0}

@@ -59,6 +59,10 @@ def test_snow_retained_upstream_of_an_obstacle(tmp_path):
     o = summary["obstacles"]["stakes"]
     assert set(o) >= {"peak_force_N", "peak_pressure_Pa", "retained_mass_kg",
                       "passed_mass_kg", "face_m"}
+    # after 0.05 s the snow is ~0.3 m down the 4.4 m slope: the stakes (upstream face at
+    # x = 4.61 m) have felt no force and hold or let past nothing yet
+    assert o["face_m"] == pytest.approx(4.61)
+    assert o["peak_force_N"] == o["retained_mass_kg"] == o["passed_mass_kg"] == 0.0
     # put snow by hand on both sides of the stakes and recount (diagnostics.py)
     from snowmps.diagnostics import obstacle_retention
     from snowmps.state import Kind, ParticleState
@@ -110,9 +114,16 @@ def test_report_loads_in_a_headless_browser_with_every_image(stopping_run, rende
 
 def test_runout_and_peaks_are_tracked_without_an_output_folder():
     from snowmps.cli import _scenario_case
+    from snowmps.diagnostics import max_speed
     from snowmps.simulation import Simulation
 
+    seen = []
     case = _scenario_case("lab-stakes-0.04", spacing=0.02, end_time=0.05, dim=2)
-    s = Simulation(case, None, progress=False).run()
+    s = Simulation(case, None, progress=False,
+                   callbacks=[lambda sim, info: seen.append((sim.propagation(),
+                                                             max_speed(sim.state)))]).run()
     assert s["results"]["peak_speed_m_s"] >= s["final"]["max_speed_m_s"] > 0
-    assert np.isfinite(s["results"]["runout_m"])
+    # no particle leaves this run, so the tracked peaks are the maxima over the steps
+    front, speed = np.array(seen).T
+    assert s["results"]["runout_m"] == np.nanmax(front) > 0.2
+    assert s["results"]["peak_speed_m_s"] == speed.max()

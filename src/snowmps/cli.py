@@ -240,13 +240,12 @@ def _cases(_args) -> int:
     print("cases (snowmps run NAME --dim 2|3):")
     for name in CASE_NAMES:
         print(f"  {name:22s} {describe(name)}")
-    from .ensemble.expand import builtin_names as ensemble_names, load_ensemble
-    from .ensemble.expand import ensemble_path
+    from .ensemble.expand import builtin_names as ensemble_names, ensemble_path, load_ensemble
 
     print("ensembles (snowmps ensemble NAME, snowmps check NAME):")
     for name in ensemble_names():
         spec = load_ensemble(ensemble_path(name))
-        print(f"  {name:22s} {getattr(spec, 'description', '') or 'varies ' + spec.base}")
+        print(f"  {name:22s} {spec.description or 'varies ' + spec.base}")
     return 0
 
 
@@ -370,12 +369,11 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     args = _parser().parse_args(argv)
     args.command_line = ["snowmps", *argv]
+    from .ensemble.cli import ensemble
+
     handlers = {"run": _run, "validate": _validate, "cases": _cases, "plot": _plot,
                 "check": _check, "schema": _schema, "resume": _resume, "compare": _compare,
-                "report": _report}
-    from .ensemble import cli as ensemble_cli
-
-    handlers.update(ensemble=ensemble_cli.ensemble)
+                "report": _report, "ensemble": ensemble}
     try:
         return handlers[args.command](args)
     except (UsageError, ValueError) as e:

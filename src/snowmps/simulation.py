@@ -170,8 +170,7 @@ class Simulation:
     def _track_peaks(self) -> None:
         """Runout (largest propagation distance) and peak speed so far, every step."""
         front, speed = self._front_and_speed()
-        if np.isfinite(front):
-            self.max_front = float(np.nanmax([self.max_front, front]))
+        self.max_front = float(np.fmax(self.max_front, front))  # NaN (no snow) is skipped
         self.peak_speed = max(self.peak_speed, speed)
 
     def _row(self, info, wall) -> dict:
@@ -318,8 +317,7 @@ class Simulation:
         try:
             return step(self.state, self.model, self.work, dt)
         except (ValueError, ArithmeticError, np.linalg.LinAlgError) as e:
-            bad = [name for name in ("position", "velocity", "pressure")
-                   if not np.isfinite(getattr(self.state, name)).all()]
+            bad = self._nonfinite()
             where = f"at step {self.steps + 1}, t = {self.time + dt:.6g} s (dt = {dt:.3g} s)"
             if bad:
                 raise SimulationError(f"non-finite {', '.join(bad)} {where}; the last "
@@ -327,11 +325,13 @@ class Simulation:
             raise SimulationError(f"the step failed {where}: {e}; the last checkpoint is "
                                   "kept") from None
 
+    def _nonfinite(self) -> list[str]:
+        """The state fields holding a NaN or an infinity."""
+        return [name for name in ("position", "velocity", "pressure")
+                if not np.isfinite(getattr(self.state, name)).all()]
+
     def _check_finite(self, info) -> None:
-        bad = []
-        for name in ("position", "velocity", "pressure"):
-            if not np.isfinite(getattr(self.state, name)).all():
-                bad.append(name)
+        bad = self._nonfinite()
         if bad:
             raise SimulationError(f"non-finite {', '.join(bad)} at step {self.steps}, "
                                   f"t = {self.time:.6g} s (dt = {info.dt:.3g} s)")

@@ -64,22 +64,16 @@ def ensemble(args) -> int:
 
 
 def report_command(args) -> int:
-    from ..cli import UsageError
+    """``snowmps report FOLDER`` for a folder with an ensemble.json (snowmps/cli.py)."""
+    from ..output.atomic import read_json
     from .aggregate import aggregate
-    from .report import report
+    from .report import report, write_html
 
     folder = args.folder
-    if not (folder / "ensemble.json").is_file():
-        raise UsageError(f"{folder} is not an ensemble folder (no ensemble.json); "
-                         "snowmps ensemble FILE --out FOLDER writes one")
-    from ..output.atomic import read_json
-
     rec = read_json(folder / "ensemble.json")
     if "aggregate" not in rec or not (folder / "members.csv").is_file():
         aggregate(folder)  # an interrupted run: aggregate what is there
     print(report(folder))
-    from .report import write_html
-
     print(f"wrote {write_html(folder)}", file=sys.stderr)
     return 0
 

@@ -21,7 +21,6 @@ import hashlib
 import itertools
 import json
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -46,7 +45,7 @@ class Member:
         return self.scenario.model_dump(mode="json", exclude_none=True)
 
     def label(self) -> str:
-        return ", ".join(f"{k}={_short(v)}" for k, v in self.parameters.items()) or "base"
+        return _label(self.parameters)
 
 
 @dataclass
@@ -63,6 +62,10 @@ class Plan:
 
 def _short(v) -> str:
     return f"{v:.6g}" if isinstance(v, float) else str(v)
+
+
+def _label(parameters: dict) -> str:
+    return ", ".join(f"{k}={_short(v)}" for k, v in parameters.items()) or "base"
 
 
 def member_id(sc: Scenario) -> str:
@@ -87,13 +90,8 @@ def is_ensemble_file(name: str | Path) -> bool:
     anything else is left to the scenario reader and its errors."""
     try:
         p = ensemble_path(name)
+        return p.is_file() and "ensemble" in read_toml(p)
     except ScenarioError:
-        return False
-    if not p.is_file():
-        return False
-    try:
-        return "ensemble" in tomllib.loads(p.read_text())
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
         return False
 
 
@@ -114,46 +112,28 @@ def _base_path(spec: Ensemble, folder: Path) -> Path:
 
 def _merge(target, changes, where: str):
     """Deep merge ``changes`` into ``target`` (in place): tables merge, values replace; a table
-    whose keys are list indices edits those items of a list."""
+    whose keys are list indices edits those items of a list; missing tables are created (the
+    schema then rejects unknown names), missing list items are an error."""
     for k, v in changes.items():
         here = f"{where}.{k}" if where else k
         if isinstance(target, list):
             if not (k.isdigit() and int(k) < len(target)):
                 raise KeyError(f"{here}: no item {k} (the list has {len(target)})")
             k = int(k)
-        elif not isinstance(target, dict):
-            raise KeyError(f"{here}: {where} is not a table")
         old = target[k] if isinstance(target, list) or k in target else None
         if isinstance(v, dict) and isinstance(old, (dict, list)):
             _merge(old, v, here)
+        elif isinstance(v, dict) and old is not None:
+            raise KeyError(f"{here}: not a table or list")
         else:
             target[k] = copy.deepcopy(v)
 
 
 def _set_path(data: dict, path: str, value) -> None:
-    """Set the dotted ``path`` in a scenario dict; missing tables are created (the schema then
-    rejects unknown names), missing list items are an error."""
-    keys = path.split(".")
-    node = data
-    for i, k in enumerate(keys[:-1]):
-        where = ".".join(keys[:i + 1])
-        if isinstance(node, list):
-            if not (k.isdigit() and int(k) < len(node)):
-                raise KeyError(f"{where}: no item {k} (the scenario has {len(node)})")
-            node = node[int(k)]
-        elif isinstance(node, dict):
-            node = node.setdefault(k, {})
-        else:
-            raise KeyError(f"{where}: not a table or list")
-    last = keys[-1]
-    if isinstance(node, list):
-        if not (last.isdigit() and int(last) < len(node)):
-            raise KeyError(f"{path}: no item {last} (the scenario has {len(node)})")
-        node[int(last)] = value
-    elif isinstance(node, dict):
-        node[last] = value
-    else:
-        raise KeyError(f"{path}: {'.'.join(keys[:-1])} is not a table")
+    """Set the dotted ``path`` (list items by index) in a scenario dict, as ``set`` would."""
+    for k in reversed(path.split(".")):
+        value = {k: value}
+    _merge(data, value, "")
 
 
 def _absolute_paths(data: dict, folder: Path) -> None:
@@ -242,7 +222,8 @@ def expand(path: str | Path) -> Plan:
         points = [tuple(float(x) for x in p) for p in draw_samples(
             s.method, s.n, s.seed, [v.sample.low for v in sampled],
             [v.sample.high for v in sampled])]
-    count = len(options) * math.prod(len(g) for g in grids) * len(points)
+    n_factorial = math.prod(len(g) for g in grids)
+    count = len(options) * n_factorial * len(points)
     if count > MAX_MEMBERS:
         raise ScenarioError(f"{src}: ensemble: {count:,} members, more than {MAX_MEMBERS:,}")
 
@@ -266,8 +247,8 @@ def expand(path: str | Path) -> Plan:
                     params[f] = value
                 _absolute_paths(data, folder)
                 index = len(members)
-                label = ", ".join(f"{k}={_short(v)}" for k, v in params.items())
-                sc = parse_scenario(data, f"{src}: member {index} ({label or 'base'})")
+                label = _label(params)
+                sc = parse_scenario(data, f"{src}: member {index} ({label})")
                 mid = member_id(sc)
                 if mid in ids:
                     raise ScenarioError(f"{src}: members {ids[mid]} and {index} are the same "
@@ -276,5 +257,4 @@ def expand(path: str | Path) -> Plan:
                 members.append(Member(index, mid, params, sc))
     columns = (["release"] if spec.releases else []) + fields
     return Plan(spec, path, base_path, members, columns,
-                dict(releases=len(options), factorial=math.prod(len(g) for g in grids),
-                     samples=len(points)))
+                dict(releases=len(options), factorial=n_factorial, samples=len(points)))

@@ -75,7 +75,7 @@ def write_html(out: str | Path) -> Path:
     import html
 
     from ..output.atomic import write_text
-    from ..output.report import STYLE, _image, _table
+    from ..output.report import STYLE, _image, _table as html_table
 
     out = Path(out)
     text = report(out)  # also checks the record
@@ -92,18 +92,19 @@ def write_html(out: str | Path) -> Path:
              f"<h1>snowmps ensemble report: {html.escape(rec['name'])}</h1>",
              f"<h2>Ensemble</h2><pre>{html.escape(chr(10).join(text.splitlines()[:2]))}</pre>",
              "<h2>Members</h2>",
-             _table([[_short(r[k]) for k in head] for r in rows], head) if rows else
+             html_table([[_short(r[k]) for k in head] for r in rows], head) if rows else
              "<p>No members table yet.</p>"]
     if failed:
         parts += ["<h2>Failed members</h2>",
-                  _table([[m["index"], m["id"], m["error"]] for m in failed],
-                         ["member", "id", "error"])]
+                  html_table([[m["index"], m["id"], m["error"]] for m in failed],
+                             ["member", "id", "error"])]
     if agg.get("exceedance"):
         parts += ["<h2>Exceedance probability</h2>",
-                  _table([[e["field"], f"{e['threshold']:g}", e["members"], e["cells_p_gt_0"],
-                           e["cells_p_eq_1"], Path(e["asc"]).name] for e in agg["exceedance"]],
-                         ["field", "threshold", "members", "cells P > 0", "cells P = 1",
-                          "raster"])]
+                  html_table([[e["field"], f"{e['threshold']:g}", e["members"],
+                                e["cells_p_gt_0"], e["cells_p_eq_1"], Path(e["asc"]).name]
+                              for e in agg["exceedance"]],
+                             ["field", "threshold", "members", "cells P > 0", "cells P = 1",
+                              "raster"])]
     figures = [Path(f) for f in agg.get("figures", []) if Path(f).is_file()]
     if figures:
         parts += ["<h2>Figures</h2>"] + [_image(f, out) for f in figures]

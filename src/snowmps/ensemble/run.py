@@ -29,11 +29,12 @@ import time
 import uuid
 from pathlib import Path
 
-from ..output.atomic import write_text
+from ..output.atomic import read_json, write_text
 from ..output.record import scenario_toml
 from .expand import Member, Plan
 
 _ONE_AT_A_TIME = threading.Lock()
+_HOW_IT_RAN = ("threads", "worker", "steps", "wall_seconds")  # kept in member.json
 
 
 def cores() -> int:
@@ -46,8 +47,8 @@ def cores() -> int:
 
 def member_complete(folder: Path) -> bool:
     try:
-        summary = json.loads((folder / "summary.json").read_text())
-    except (OSError, ValueError):
+        summary = read_json(folder / "summary.json")
+    except ValueError:
         return False
     return summary.get("status") == "finished" and (folder / "final_state.npz").is_file()
 
@@ -107,24 +108,24 @@ def _clear_outputs(folder: Path) -> None:
         shutil.rmtree(p) if p.is_dir() else p.unlink()
 
 
+def _member_json(folder: Path) -> dict:
+    try:
+        return read_json(folder / "member.json")
+    except ValueError:  # missing or damaged
+        return {}
+
+
 def _note(folder: Path, result: dict) -> None:
     """Add how the member ran to its member.json: a later run that skips it reports that."""
-    path = folder / "member.json"
-    try:
-        info = json.loads(path.read_text())
-    except (OSError, ValueError):
-        info = {}
-    info.update({k: result[k] for k in ("threads", "worker", "steps", "wall_seconds")})
-    write_text(path, json.dumps(info, indent=2))
+    info = _member_json(folder)
+    info.update({k: result[k] for k in _HOW_IT_RAN})
+    write_text(folder / "member.json", json.dumps(info, indent=2))
 
 
 def _earlier(folder: Path) -> dict:
     """How a complete member ran, from its member.json."""
-    try:
-        info = json.loads((folder / "member.json").read_text())
-    except (OSError, ValueError):
-        return {}
-    return {k: info[k] for k in ("threads", "worker", "steps", "wall_seconds") if k in info}
+    info = _member_json(folder)
+    return {k: info[k] for k in _HOW_IT_RAN if k in info}
 
 
 def prepare_member(member: Member, folder: Path, plan: Plan) -> None:

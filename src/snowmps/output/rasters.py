@@ -49,7 +49,7 @@ class PeakFields:
     """Running peak flow depth, speed and pressure on a grid (see the module docstring)."""
 
     def __init__(self, grid: Grid, spacing: float, dim: int, cos_slope: np.ndarray,
-                 density: float = 1000.0):
+                 density: float):
         self.grid, self.l0, self.dim, self.density = grid, spacing, dim, float(density)
         self.cos = np.asarray(cos_slope, float).ravel()
         n = grid.nx * grid.ny

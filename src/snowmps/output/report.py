@@ -134,8 +134,7 @@ def write_report(run: Path, make_figures: bool = True) -> Path:
     # names starting with "." are temporary files of a write cut short (output/atomic.py)
     images += sorted(p for p in figures_dir.glob("*.png")
                      if p.name not in order and not p.name.startswith("."))
-    raster_files = sorted(p.name for p in (run / "rasters").glob("*")) \
-        if (run / "rasters").is_dir() else []
+    raster_files = sorted(p.name for p in (run / "rasters").glob("*"))  # none if no folder
     command = " ".join(record.get("command") or summary.get("command") or [])
 
     parts = [

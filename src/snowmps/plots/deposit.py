@@ -36,7 +36,7 @@ def _deposit_at(run: Path, t: float, grid, spacing: float, dim: int):
 
 
 def deposit_map(run: Path, out: Path | None = None, times=()) -> Path | None:
-    from ..scenario.terrain import TerrainError, read_dem
+    from ..scenario.terrain import read_dem
 
     run = Path(run)
     rasters = sorted((run / "rasters").glob("*_deposit.asc"))
@@ -61,7 +61,7 @@ def deposit_map(run: Path, out: Path | None = None, times=()) -> Path | None:
         else (5.5 * len(panels), 4.8)
     fig, axes = plt.subplots(*shape, figsize=size, squeeze=False, layout="constrained")
     obstacles = _obstacle_points(run)
-    contours = _terrain(summary, dep.bounds, read_dem, TerrainError)
+    contours = _terrain(summary, dep.bounds)
     for ax, (z, title) in zip(axes.ravel(), panels):
         if contours is not None:
             cx, cy, cz, levels = contours
@@ -100,14 +100,16 @@ def _obstacle_points(run: Path) -> np.ndarray:
         return f["position"][f["tag"] >= 0] if "tag" in f.files else np.zeros((0, 3))
 
 
-def _terrain(summary: dict, bounds, read_dem, error):
+def _terrain(summary: dict, bounds):
     """Contour data (x, y, z, levels) of the run's DEM over ``bounds``, or None."""
+    from ..scenario.terrain import TerrainError, read_dem
+
     terrain = ((summary.get("parameters") or {}).get("scenario") or {}).get("terrain") or {}
     if terrain.get("type") != "dem":
         return None
     try:
         dem = read_dem(terrain["path"])
-    except (error, KeyError):
+    except (TerrainError, KeyError):
         return None
     x0, x1, y0, y1 = bounds
     sx = (dem.x >= x0) & (dem.x <= x1)

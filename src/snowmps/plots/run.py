@@ -18,8 +18,7 @@ from ..output.timeseries import read_timeseries
 from ..validate.common import save_figure, write_table
 
 
-def _save(fig, path: Path) -> None:
-    save_figure(fig, path)
+_save = save_figure  # the name the plot modules (and ensemble/plots.py) import
 
 
 def _plt():

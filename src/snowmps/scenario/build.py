@@ -23,7 +23,7 @@ from .chute import _across, chute_profile, chute_walls
 from .load import ScenarioError
 from .ground import ChuteGround, DemGround
 from .obstacles import BUILDERS, PLACED_ON_CHUTE, check_apart, overlaps, place
-from .resources import BYTES_PER_PARTICLE, available_memory, check_memory
+from .resources import BYTES_PER_PARTICLE, available_memory, check_memory, read_terrain_dem
 from .schema import Scenario
 
 
@@ -101,9 +101,10 @@ def resolved(sc: Scenario, base_dir: Path | None) -> dict:
 
 def build_case(sc: Scenario, base_dir: Path | None = None) -> Case:
     """The case of a scenario; first makes sure it fits in memory (scenario/resources.py)."""
-    check_memory(sc, base_dir)
-    if sc.terrain.type == "dem":
-        return _build_dem_case(sc, base_dir)
+    dem = read_terrain_dem(sc, base_dir) if sc.terrain.type == "dem" else None
+    check_memory(sc, base_dir, dem)
+    if dem is not None:
+        return _build_dem_case(sc, base_dir, dem)
     if sc.terrain.type == "tank":
         return _build_tank_case(sc)
     if any(r.type == "block" for r in sc.release):
@@ -239,7 +240,7 @@ def _build_tank_case(sc: Scenario) -> Case:
                                 tank_m=size))
 
 
-def _build_dem_case(sc: Scenario, base_dir: Path | None) -> Case:
+def _build_dem_case(sc: Scenario, base_dir: Path | None, dem) -> Case:
     from . import terrain as tr
 
     if sc.dim != 3:
@@ -249,7 +250,6 @@ def _build_dem_case(sc: Scenario, base_dir: Path | None) -> Case:
     inner = inner_wall_layers_needed(model.radius_density)
     layers = wall_layers_needed(model.radius_density, model.radius_laplacian, inner)
     try:
-        dem = tr.read_dem(resolve_path(t.path, base_dir))
         xmin, xmax, ymin, ymax = t.extent_m
         bx0, bx1, by0, by1 = dem.bounds
         if xmin < bx0 or xmax > bx1 or ymin < by0 or ymax > by1:

@@ -42,14 +42,19 @@ def grid_columns(xs, ys):
     return np.column_stack([gx.ravel(), gy.ravel()])
 
 
+def expand(counts):
+    """For ranges of the given lengths laid end to end: (range index, offset in range)."""
+    which = np.repeat(np.arange(len(counts)), counts)
+    return which, np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
+
+
 def levels(zlo, zhi, l0):
     """Lattice heights (k + 1/2) l0 within [zlo, zhi] of each column: (column index, z)."""
     k0 = np.ceil(np.asarray(zlo) / l0 - 0.5 - 1e-9)
     k1 = np.floor(np.asarray(zhi) / l0 - 0.5 + 1e-9)
     n = np.where(np.isfinite(k0) & np.isfinite(k1), np.maximum(k1 - k0 + 1, 0), 0).astype(np.int64)
-    col = np.repeat(np.arange(len(n)), n)
-    k = np.repeat(np.where(n > 0, k0, 0), n) + (np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n))
-    return col, (k + 0.5) * l0
+    col, offset = expand(n)
+    return col, (k0[col] + offset + 0.5) * l0
 
 
 class ChuteGround:

@@ -35,8 +35,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .ground import finish, grid_columns, levels
+from .ground import expand, finish, grid_columns, levels
 from .load import ScenarioError
+from .terrain import READ_ERRORS
 
 # the columns' shift, in cells: an irrational direction, tiny against a cell
 _SHIFT = 1e-7 * np.array([0.7548776662466927, 0.5698402909980532])
@@ -58,8 +59,7 @@ def read_stl(path: str | Path, what: str, scale: float = 1.0, offset=(0.0, 0.0, 
             # from the header's bytes: an overflow warning for ASCII files, not our concern
             warnings.simplefilter("ignore", RuntimeWarning)
             m = meshio.read(str(path), file_format="stl")
-    except (meshio.ReadError, ValueError, OSError, IndexError, KeyError, TypeError, EOFError,
-            UnicodeDecodeError, struct.error) as e:
+    except (*READ_ERRORS, meshio.ReadError, EOFError, struct.error) as e:
         raise ScenarioError(f"{what}: {path.name}: not a readable STL file "
                             f"({type(e).__name__}: {str(e)[:120]})") from None
     tri = m.cells_dict.get("triangle")
@@ -88,12 +88,6 @@ def closed_corners(points, triangles, what):
                             f"y = {at[1]:.4g}, z = {at[2]:.4g}; close its holes (e.g. with "
                             "MeshLab or Blender's 3D-Print toolbox)")
     return points[index][tri]
-
-
-def _expand(counts):
-    """For ranges of the given lengths laid end to end: (range index, offset in range)."""
-    which = np.repeat(np.arange(len(counts)), counts)
-    return which, np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
 
 
 def crossings(corners, xy, cell):
@@ -128,13 +122,13 @@ def _crossings(corners, xy, cell):
     tri = np.flatnonzero(meets)
     lo, hi = np.maximum(lo[tri], 0), np.minimum(hi[tri], n - 1)
     span = hi - lo + 1
-    t_of, k = _expand(span[:, 0] * span[:, 1])
+    t_of, k = expand(span[:, 0] * span[:, 1])
     ci = lo[t_of, 0] + k // span[t_of, 1]
     cj = lo[t_of, 1] + k % span[t_of, 1]
     cell_key = ci * n[1] + cj
     first = np.searchsorted(skey, cell_key, "left")
     count = np.searchsorted(skey, cell_key, "right") - first
-    pair, k = _expand(count)
+    pair, k = expand(count)
     column = order[first[pair] + k]
     t = tri[t_of[pair]]
     q = p[column] - a[t]
@@ -154,11 +148,15 @@ def _lowest(col, z, n):
     return low
 
 
-def inside_mesh(corners, points, cell):
-    """Whether points lie inside the closed mesh (odd number of crossings below them)."""
-    col, z = crossings(corners, points[:, :2], cell)
+def _odd_below(col, z, points):
+    """Whether an odd number of the crossings (col, z) of each point's column lie below it."""
     below = z < points[col, 2]
     return np.bincount(col[below], minlength=len(points)) % 2 == 1
+
+
+def inside_mesh(corners, points, cell):
+    """Whether points lie inside the closed mesh (odd number of crossings below them)."""
+    return _odd_below(*crossings(corners, points[:, :2], cell), points)
 
 
 def surface_samples(corners, spacing):
@@ -232,10 +230,8 @@ class MeshShape:
     def inside(self, points):
         """Whether points lie in the obstacle: the mesh or the fill under it."""
         col, z = crossings(self.corners, points[:, :2], self.l0)
-        below = z < points[col, 2]
-        odd = np.bincount(col[below], minlength=len(points)) % 2 == 1
         low = _lowest(col, z, len(points))
-        return odd | self._fill_under(points[:, :2], points[:, 2], low)
+        return _odd_below(col, z, points) | self._fill_under(points[:, :2], points[:, 2], low)
 
     def _exposed_samples(self, spacing):
         pts, owner = surface_samples(self.corners, spacing)

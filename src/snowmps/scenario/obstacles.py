@@ -170,7 +170,7 @@ def place(o, k, ground, l0, inner, layers, base_dir: Path | None) -> Placed:
 def _wall(o, k, ground, base_dir, what):
     from .build import _check_crs, resolve_path
     from .terrain import sidecar_crs
-    from .wall import Line, WallShape, check_vertices, read_line
+    from .wall import Line, WallShape, check_vertices, face_slopes, read_line
 
     if o.points_m is not None:
         line = Line(np.asarray(o.points_m, float), None, None)
@@ -184,9 +184,7 @@ def _wall(o, k, ground, base_dir, what):
         if o.height_m is None and line.crest_z is None:
             raise ScenarioError(f"obstacles.{k}.height_m: required, since {where.name} has no "
                                 "z (crest elevation)")
-    slope = line.slope_deg if line.slope_deg is not None else 90.0
-    up = o.upstream_slope_deg if o.upstream_slope_deg is not None else slope
-    down = o.downstream_slope_deg if o.downstream_slope_deg is not None else slope
+    up, down = face_slopes(o, line.slope_deg)
     return WallShape(line, o.height_m, o.crest_thickness_m, up, down, ground, what)
 
 

@@ -30,15 +30,20 @@ def _polygon_area(xy: np.ndarray) -> float:
     return 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
 
 
-def _dem_area(sc: Scenario, base_dir: Path | None) -> float:
-    """Surface area (m^2) of the DEM inside the terrain extent (slopes included)."""
+def read_terrain_dem(sc: Scenario, base_dir: Path | None):
+    """The scenario's DEM (terrain.path), read once per build and shared by the estimate and
+    the build; a TerrainError becomes a ScenarioError."""
     from .build import resolve_path
     from .terrain import TerrainError, read_dem
 
     try:
-        dem = read_dem(resolve_path(sc.terrain.path, base_dir))
+        return read_dem(resolve_path(sc.terrain.path, base_dir))
     except TerrainError as e:
         raise ScenarioError(str(e)) from None
+
+
+def _dem_area(sc: Scenario, dem) -> float:
+    """Surface area (m^2) of the DEM inside the terrain extent (slopes included)."""
     xmin, xmax, ymin, ymax = sc.terrain.extent_m
     zy, zx = np.gradient(dem.z, dem.y, dem.x)
     stretch = np.sqrt(1 + zx * zx + zy * zy)
@@ -79,7 +84,8 @@ def _release_volume(sc: Scenario, base_dir: Path | None) -> float:
     return total
 
 
-def _obstacle_volume(o, k: int, sc: Scenario, base_dir: Path | None, layers: int) -> float:
+def _obstacle_volume(o, k: int, sc: Scenario, base_dir: Path | None, layers: int,
+                     dem=None) -> float:
     """Solid volume (m^3; m^2 in 2D) of an obstacle, an upper bound for its particles: a
     mesh's whole volume (its deep interior is in fact left out), a wall's trapezoid with
     its foundation (``layers`` l0 deep)."""
@@ -114,10 +120,9 @@ def _obstacle_volume(o, k: int, sc: Scenario, base_dir: Path | None, layers: int
         length = float(np.hypot(*np.diff(xy, axis=0).T).sum())
         h = o.height_m
         if h is None and crest is not None and t.type == "dem":
-            from .terrain import Surface, read_dem
+            from .terrain import Surface
 
-            ground = Surface(read_dem(resolve_path(t.path, base_dir))).elevation(xy[:, 0],
-                                                                                xy[:, 1])
+            ground = Surface(dem).elevation(xy[:, 0], xy[:, 1])
             h = float(np.nanmax(np.maximum(crest - ground, 0.0)))
         h = h or 0.0
         base = o.crest_thickness_m + sum(h / np.tan(np.radians(a)) for a in
@@ -143,8 +148,9 @@ def _cover_polygon_area(sc: Scenario, base_dir: Path | None) -> float | None:
     return sum(_polygon_area(np.asarray(p, float)) for p, _ in polys)
 
 
-def estimate_particles(sc: Scenario, base_dir: Path | None = None) -> dict:
-    """Estimated particle counts per group (snow, cover, walls) and in all."""
+def estimate_particles(sc: Scenario, base_dir: Path | None = None, dem=None) -> dict:
+    """Estimated particle counts per group (snow, cover, walls) and in all; ``dem``: the
+    terrain's DEM if already read (read_terrain_dem), else it is read here."""
     from .chute import chute_profile
 
     l0, dim, t = sc.spacing_m, sc.dim, sc.terrain
@@ -159,7 +165,9 @@ def estimate_particles(sc: Scenario, base_dir: Path | None = None) -> dict:
                               + 2 * t.height_m * (t.length_m + w)) / l0 ** 2
         cover_area = 0.0
     elif t.type == "dem":
-        area = _dem_area(sc, base_dir)
+        if dem is None:
+            dem = read_terrain_dem(sc, base_dir)
+        area = _dem_area(sc, dem)
         walls = layers * area / l0 ** 2
         cover_area = area
         if sc.cover is not None:
@@ -188,7 +196,7 @@ def estimate_particles(sc: Scenario, base_dir: Path | None = None) -> dict:
     if sc.cover is not None:  # whole layers, at least one
         cover = cover_area * max(1.0, np.floor(sc.cover.thickness_m / l0 + 0.5)) / l0 ** (dim - 1)
     snow = _release_volume(sc, base_dir) / l0 ** dim
-    solids = sum(_obstacle_volume(o, k, sc, base_dir, layers)
+    solids = sum(_obstacle_volume(o, k, sc, base_dir, layers, dem)
                  for k, o in enumerate(sc.obstacles)) / l0 ** dim
     if sc.numerics.wall_refinement == 2:  # guards: 2^(d-1) - 1 more per face particle
         walls *= 1.0 + (2 ** (dim - 1) - 1) / layers
@@ -225,9 +233,9 @@ def _coarsening(counts: dict, dim: int, budget: float) -> float:
     return hi
 
 
-def check_memory(sc: Scenario, base_dir: Path | None = None) -> dict:
+def check_memory(sc: Scenario, base_dir: Path | None = None, dem=None) -> dict:
     """Raise ScenarioError when the scenario cannot fit in memory; returns the estimate."""
-    counts = estimate_particles(sc, base_dir)
+    counts = estimate_particles(sc, base_dir, dem)
     need = counts["total"] * BYTES_PER_PARTICLE
     have = available_memory()
     if need > have:

@@ -38,7 +38,7 @@ class Dem:
 
 
 # what a damaged or foreign file makes the readers raise; each becomes one TerrainError
-_READ_ERRORS = (ValueError, OSError, IndexError, KeyError, TypeError, UnicodeDecodeError,
+READ_ERRORS = (ValueError, OSError, IndexError, KeyError, TypeError, UnicodeDecodeError,
                 OverflowError, MemoryError)
 
 
@@ -60,7 +60,7 @@ def read_dem(path: str | Path) -> Dem:
         dem = _read_asc(path) if suffix == ".asc" else _read_tif(path)
     except TerrainError:
         raise
-    except (*_READ_ERRORS, struct.error, rasterio.errors.RasterioError) as e:
+    except (*READ_ERRORS, struct.error, rasterio.errors.RasterioError) as e:
         raise TerrainError(f"terrain.path: {path.name}: not a readable "
                            f"{'ESRI ASCII grid' if suffix == '.asc' else 'GeoTIFF'} "
                            f"({type(e).__name__}: {str(e)[:120]})") from None
@@ -240,7 +240,7 @@ def read_polygons(path: str | Path, what: str = "release.path"):
         polys = _read_polygons(path, what)
     except TerrainError:
         raise
-    except (*_READ_ERRORS, struct.error, shapefile.ShapefileException) as e:
+    except (*READ_ERRORS, struct.error, shapefile.ShapefileException) as e:
         raise TerrainError(f"{what}: {path.name}: not a readable polygon file "
                            f"({type(e).__name__}: {str(e)[:120]})") from None
     for poly, t in polys:

@@ -34,6 +34,7 @@ import numpy as np
 
 from .ground import finish, levels
 from .load import ScenarioError
+from .terrain import READ_ERRORS
 
 _VERTICAL_DEG = 90.0 - 1e-9
 
@@ -60,8 +61,7 @@ def read_line(path: str | Path, what: str) -> Line:
         r = shapefile.Reader(str(path))
         shapes, records = r.shapes(), r.records()
         names = [f[0].lower() for f in r.fields[1:]]
-    except (ValueError, OSError, IndexError, KeyError, TypeError, UnicodeDecodeError,
-            struct.error, shapefile.ShapefileException) as e:
+    except (*READ_ERRORS, struct.error, shapefile.ShapefileException) as e:
         raise ScenarioError(f"{what}: {path.name}: not a readable shapefile "
                             f"({type(e).__name__}: {str(e)[:120]})") from None
     if len(shapes) != 1 or shapes[0].shapeType not in (3, 13, 23) or len(shapes[0].parts) != 1:
@@ -82,6 +82,14 @@ def read_line(path: str | Path, what: str) -> Line:
     if z is not None and not np.isfinite(z).all():
         raise ScenarioError(f"{what}: {path.name}: the z (crest elevation) must be finite")
     return line
+
+
+def face_slopes(o, file_slope):
+    """The faces' slopes (upstream, downstream) of wall obstacle ``o``: its own, else the
+    file's 'slope' attribute, else 90 (vertical)."""
+    slope = file_slope if file_slope is not None else 90.0
+    return (o.upstream_slope_deg if o.upstream_slope_deg is not None else slope,
+            o.downstream_slope_deg if o.downstream_slope_deg is not None else slope)
 
 
 def check_vertices(xy, what):
