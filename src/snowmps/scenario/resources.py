@@ -110,13 +110,13 @@ def _obstacle_volume(o, k: int, sc: Scenario, base_dir: Path | None, layers: int
         c = read_stl(resolve_path(o.path, base_dir), f"obstacles.{k}.path", o.scale, o.offset_m)
         return abs(float(np.einsum("ij,ij->i", c[:, 0], np.cross(c[:, 1], c[:, 2])).sum()) / 6)
     if o.type == "wall":
-        from .wall import read_line
+        from .wall import face_slopes, read_line
 
         if o.points_m is not None:
-            xy, crest = np.asarray(o.points_m, float), None
+            xy, crest, slope = np.asarray(o.points_m, float), None, None
         else:
             line = read_line(resolve_path(o.path, base_dir), f"obstacles.{k}.path")
-            xy, crest = line.xy, line.crest_z
+            xy, crest, slope = line.xy, line.crest_z, line.slope_deg
         length = float(np.hypot(*np.diff(xy, axis=0).T).sum())
         h = o.height_m
         if h is None and crest is not None and t.type == "dem":
@@ -125,8 +125,8 @@ def _obstacle_volume(o, k: int, sc: Scenario, base_dir: Path | None, layers: int
             ground = Surface(dem).elevation(xy[:, 0], xy[:, 1])
             h = float(np.nanmax(np.maximum(crest - ground, 0.0)))
         h = h or 0.0
-        base = o.crest_thickness_m + sum(h / np.tan(np.radians(a)) for a in
-                                         (o.upstream_slope_deg, o.downstream_slope_deg) if a)
+        base = o.crest_thickness_m + sum(h / np.tan(np.radians(a))
+                                         for a in face_slopes(o, slope) if a < 90)
         return length * (0.5 * (o.crest_thickness_m + base) * h + base * layers * l0)
     return 0.0
 
