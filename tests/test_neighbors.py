@@ -150,3 +150,29 @@ def test_verlet_criterion_uses_minimum_image(rng):
     # without the period the same wrap would count as a jump of almost L
     assert NeighborList.build(pos, radius=0.2, skin=0.02).needs_rebuild(
         np.where(np.arange(300)[:, None] == 0, [0.004, 0.0, pos[0, 2]], pos))
+
+
+def test_near_list_holds_every_close_pair_in_the_full_lists_order(rng):
+    """The near list (pairs within near_radius + skin, for the r_e kernels) is the full list
+    filtered in order, so a kernel of radius r_e gets the same sums from either, bit for bit."""
+    from snowmps.operators import number_density
+
+    pos = rng.uniform(0, 1, size=(600, 3))
+    period = [0.0, 1.0, 0.0]  # near pairs are minimum images too
+    nl = NeighborList.build(pos, radius=0.15, skin=0.02, near_radius=0.1, period=period)
+    for i in range(600):
+        full = nl.indices[nl.indptr[i]:nl.indptr[i + 1]].tolist()
+        near = nl.near_indices[nl.near_indptr[i]:nl.near_indptr[i + 1]].tolist()
+        assert near == [j for j in full if j in set(near)]  # same order
+        assert set(near) == brute_force_neighbors(pos, 0.12, period)[i]
+    moved = pos + rng.uniform(-0.0057, 0.0057, size=pos.shape)  # |d| < skin/2: still valid
+    assert not nl.needs_rebuild(moved)
+    rows = np.ones(600, dtype=np.bool_)
+    per = np.array(period)
+    n_full, c_full = number_density(moved, nl.indptr, nl.indices, rows, rows, 0.1, per)
+    n_near, c_near = number_density(moved, *nl.within(0.1), rows, rows, 0.1, per)
+    assert np.array_equal(n_full, n_near) and np.array_equal(c_full, c_near)
+    assert nl.within(0.1)[1] is nl.near_indices
+    assert nl.within(0.12)[1] is nl.indices  # beyond the near radius: the full list
+    with pytest.raises(ValueError, match="beyond the neighbour list"):
+        nl.within(0.16)

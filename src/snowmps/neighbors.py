@@ -6,6 +6,12 @@ radius they need, so one list serves the number density (r_e), the gradient and 
 (r_e,lap). With a skin the list stays valid until some particle has moved more than skin/2
 since the build (the Verlet criterion); :class:`NeighborList` tracks that explicitly.
 
+A second, *near* list holds the pairs within a smaller radius + skin (r_e of Eqs. 4 and 7),
+filtered from the full one in its order. The kernels of radius r_e loop over it: in 3D at
+r_e = 2.1 l0 and r_e,lap = 3.1 l0 (skin 0.3 l0) it has (2.4/3.4)^3 = 35 % of the pairs, and
+since a row keeps its order and only pairs beyond the kernel's radius are left out, every sum
+is the same to the last bit (:meth:`NeighborList.within`).
+
 Rows of particles that need no neighbours (dummy walls) stay empty: dummy walls only appear as
 neighbours of others (Saito et al. 2012, Fig. 2).
 
@@ -94,9 +100,9 @@ def _fill_pairs(position, row_mask, cell, cell_start, order, shape, cutoff2, sta
     counts = np.zeros(n, dtype=np.int64)
     sy = shape[2]
     sx = shape[1] * shape[2]
-    for i in nb.prange(n):
-        if not row_mask[i]:
-            continue
+    rows_on = np.flatnonzero(row_mask)  # balanced threads (see operators.py)
+    for slot in nb.prange(rows_on.shape[0]):
+        i = rows_on[slot]
         c = cell[i]
         cx = c // sx
         cy = (c // sy) % shape[1]
@@ -139,6 +145,42 @@ def _compact(buffer, start, counts, indptr):
         for k in range(counts[i]):
             indices[b + k] = buffer[a + k]
     return indices
+
+
+@nb.njit(parallel=True, cache=True)
+def _near_counts(position, indptr, indices, cutoff2, period):
+    n = indptr.shape[0] - 1
+    counts = np.zeros(n, dtype=np.int64)
+    for i in nb.prange(n):
+        c = 0
+        for k in range(indptr[i], indptr[i + 1]):
+            dx, dy, dz = displacement(position, i, indices[k], period)
+            if dx * dx + dy * dy + dz * dz < cutoff2:
+                c += 1
+        counts[i] = c
+    return counts
+
+
+@nb.njit(parallel=True, cache=True)
+def _near_fill(position, indptr, indices, cutoff2, period, near_ptr):
+    near = np.empty(near_ptr[-1], dtype=np.int32)
+    for i in nb.prange(indptr.shape[0] - 1):
+        q = near_ptr[i]
+        for k in range(indptr[i], indptr[i + 1]):
+            j = indices[k]
+            dx, dy, dz = displacement(position, i, j, period)
+            if dx * dx + dy * dy + dz * dz < cutoff2:
+                near[q] = j
+                q += 1
+    return near
+
+
+def filter_csr(position, indptr, indices, cutoff: float, period=None):
+    """The pairs of a CSR neighbour list closer than ``cutoff``, rows in their order."""
+    period = as_period(period)
+    cutoff2 = cutoff * cutoff
+    near_ptr = _offsets(_near_counts(position, indptr, indices, cutoff2, period))
+    return near_ptr, _near_fill(position, indptr, indices, cutoff2, period, near_ptr)
 
 
 def _periodic_arrays(period, lo):
@@ -277,14 +319,18 @@ class NeighborList:
     builds: int = 0
     period: np.ndarray | None = None  # m per axis (0 = open axis); None = nothing periodic
     lo: np.ndarray = field(default_factory=lambda: np.zeros(3))  # periodic box corner, m
+    near_radius: float = 0.0  # the near list holds the pairs within near_radius + skin
+    near_indptr: np.ndarray | None = None  # None: no near list (within() gives the full one)
+    near_indices: np.ndarray | None = None
 
     @classmethod
     def build(cls, position, radius, skin, row_mask=None, builds=0,
               previous: "NeighborList | None" = None, period=None,
-              lo=None) -> "NeighborList":
+              lo=None, near_radius: float | None = None) -> "NeighborList":
         """Build the list; with ``previous`` (same particles, same order) its row counts plus
         a margin serve as capacities for a single-pass fill. ``period``/``lo``: the periodic
-        box (see :func:`build_neighbor_csr`)."""
+        box (see :func:`build_neighbor_csr`). ``near_radius`` (< radius): also keep the near
+        list of the pairs within near_radius + skin (module docstring)."""
         period, lo = _periodic_arrays(period, lo)
         cutoff = radius + skin
         capacity = None
@@ -292,7 +338,24 @@ class NeighborList:
             counts = np.diff(previous.indptr)
             capacity = counts + np.maximum(4, counts // 8)
         indptr, indices = build_neighbor_csr(position, cutoff, row_mask, capacity, period, lo)
-        return cls(indptr, indices, cutoff, skin, position.copy(), builds + 1, period, lo)
+        out = cls(indptr, indices, cutoff, skin, position.copy(), builds + 1, period, lo)
+        if near_radius is not None and near_radius < radius:
+            out.near_radius = float(near_radius)
+            out.near_indptr, out.near_indices = filter_csr(position, indptr, indices,
+                                                           near_radius + skin, period)
+        return out
+
+    def within(self, radius: float) -> tuple[np.ndarray, np.ndarray]:
+        """(indptr, indices) of a list that holds every pair closer than ``radius`` while this
+        list is valid: the near list if ``radius`` <= its radius, else the full list. For a
+        kernel that skips pairs at or beyond ``radius`` both give the same sums, bit for bit.
+        """
+        if self.near_indptr is not None and radius <= self.near_radius:
+            return self.near_indptr, self.near_indices
+        if radius > self.cutoff - self.skin * (1.0 - 1e-12):
+            raise ValueError(f"radius {radius:g} m is beyond the neighbour list's "
+                             f"{self.cutoff - self.skin:g} m")
+        return self.indptr, self.indices
 
     def needs_rebuild(self, position: np.ndarray) -> bool:
         """Verlet criterion; displacements are minimum images on periodic axes (a particle

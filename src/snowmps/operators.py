@@ -18,6 +18,13 @@ weighs neighbour j by it: w_ij -> omega_j w_ij (the ``volume`` argument after ``
 ``None``, the default, means omega = 1 for all, compiled without any cost, as for
 ``period``). The guards of a dense wall face (Saito et al. 2012, Fig. 3;
 ``geometry.refine_wall_face``) have omega = 0: they count in no sum.
+
+Threads: a kernel loops (``prange``) over the indices of its ``rows``, not over all N
+particles with a skip. prange splits its range statically into equal parts, and particles are
+in cell order, so the snow (or the water column) sits in one part of the order: measured on
+the 3D dam break at 100k particles, every moving particle fell in the first half and the
+explicit viscous term ran on one of the two threads (55 ms on one thread and on two).
+``numba.parallel_chunksize`` did not change that with the omp or workqueue layers.
 """
 
 from __future__ import annotations
@@ -150,9 +157,9 @@ def number_density(position, indptr, indices, rows, contributes, re, period=None
     n = position.shape[0]
     nd = np.zeros(n)
     count = np.zeros(n)
-    for i in nb.prange(n):
-        if not rows[i]:
-            continue
+    rows_on = np.flatnonzero(rows)  # balanced threads (see operators.py)
+    for slot in nb.prange(rows_on.shape[0]):
+        i = rows_on[slot]
         s = 0.0
         c = 0.0
         for k in range(indptr[i], indptr[i + 1]):
@@ -180,9 +187,9 @@ def gradient_from(position, phi, phi_ref, indptr, indices, rows, contributes, re
     the neighbourhood minimum of p as the reference."""
     n = position.shape[0]
     out = np.zeros((n, 3))
-    for i in nb.prange(n):
-        if not rows[i]:
-            continue
+    rows_on = np.flatnonzero(rows)  # balanced threads (see operators.py)
+    for slot in nb.prange(rows_on.shape[0]):
+        i = rows_on[slot]
         gx = 0.0
         gy = 0.0
         gz = 0.0
@@ -219,9 +226,9 @@ def laplacian(position, phi, indptr, indices, rows, contributes, re, n0, lam, di
     m = phi.shape[1]
     out = np.zeros((n, m))
     coef = 2.0 * dim / (lam * n0)
-    for i in nb.prange(n):
-        if not rows[i]:
-            continue
+    rows_on = np.flatnonzero(rows)  # balanced threads (see operators.py)
+    for slot in nb.prange(rows_on.shape[0]):
+        i = rows_on[slot]
         for k in range(indptr[i], indptr[i + 1]):
             j = indices[k]
             if not contributes[j]:
@@ -244,9 +251,9 @@ def divergence(position, vec, indptr, indices, rows, contributes, re, n0, dim, p
     div u_i = d/n0 sum_j (u_j - u_i) . (r_j - r_i) / |r_j - r_i|^2 w_ij."""
     n = position.shape[0]
     out = np.zeros(n)
-    for i in nb.prange(n):
-        if not rows[i]:
-            continue
+    rows_on = np.flatnonzero(rows)  # balanced threads (see operators.py)
+    for slot in nb.prange(rows_on.shape[0]):
+        i = rows_on[slot]
         s = 0.0
         for k in range(indptr[i], indptr[i + 1]):
             j = indices[k]

@@ -88,7 +88,8 @@ class Workspace:
         self.neighbors = NeighborList.build(position, radius, m.skin * m.spacing, rows,
                                             self.builds,
                                             previous=self.neighbors if same_order else None,
-                                            period=self.period, lo=self.lo)
+                                            period=self.period, lo=self.lo,
+                                            near_radius=m.re_density)
         self.builds += 1
 
     def prepare(self, state: ParticleState) -> None:
@@ -162,21 +163,23 @@ def step(state: ParticleState, model: MPSModel, work: Workspace, dt: float) -> S
     work.refresh(state, r_star)
     nb = work.neighbors
     lap("neighbors")
-    r_star, u_star, collisions = collide(r_star, u_star, nb.indptr, nb.indices, moving,
-                                         model.collision_distance * model.spacing,
+    near_ptr, near_idx = nb.within(model.re_density)  # the pairs of the r_e kernels
+    r_star, u_star, collisions = collide(r_star, u_star,
+                                         *nb.within(model.collision_distance * model.spacing),
+                                         moving, model.collision_distance * model.spacing,
                                          model.restitution, dt, period)
     if periodic:
         wrap_positions(r_star, work.lo, period, moving)
     lap("explicit")
 
-    n_star, count = number_density(r_star, nb.indptr, nb.indices, has_pressure, everyone,
+    n_star, count = number_density(r_star, near_ptr, near_idx, has_pressure, everyone,
                                    model.re_density, period, volume)
     surface = detect_free_surface(n_star, count, has_pressure, ld.n0, ld.count,
                                   model.surface_beta, model.surface_beta_count)
     lap("density")
 
     source = source_term(model.source_term, position=r_star, velocity=u_star,
-                         number_density=n_star, indptr=nb.indptr, indices=nb.indices,
+                         number_density=n_star, indptr=near_ptr, indices=near_idx,
                          rows=has_pressure, all_particles=everyone, rho=model.density, dt=dt,
                          n0=ld.n0, re=model.re_density, dim=d,
                          relaxation=model.source_relaxation, period=period, volume=volume)
@@ -201,13 +204,14 @@ def step(state: ParticleState, model: MPSModel, work: Workspace, dt: float) -> S
         np.maximum(p_rows, 0.0, out=p_rows)
     pressure = np.zeros(state.size)
     pressure[rows] = p_rows
-    grad_p = pressure_gradient(model.pressure_gradient, r_star, pressure, nb.indptr, nb.indices,
+    grad_p = pressure_gradient(model.pressure_gradient, r_star, pressure, near_ptr, near_idx,
                                moving, has_pressure, model.re_density, ld.n0, d, period,
                                volume)
     u_corr = -dt / model.density * grad_p
     if model.dynamic_stabilisation > 0.0:
-        u_corr += dynamic_stabilisation(r_star, u_star + u_corr, nb.indptr, nb.indices, moving,
-                                        model.dynamic_stabilisation * model.spacing,
+        u_corr += dynamic_stabilisation(r_star, u_star + u_corr,
+                                        *nb.within(model.dynamic_stabilisation * model.spacing),
+                                        moving, model.dynamic_stabilisation * model.spacing,
                                         model.ds_relaxation, dt, period)
     state.velocity = u_star + u_corr
     state.position = advance_positions(r_star, u_corr, moving, dt)
@@ -249,7 +253,7 @@ def _preconditioner_matrix(model, dt, position, nb, has_pressure, dirichlet, num
     ``preconditioner_radius`` (sparser; amg-cg builds its hierarchy on it)."""
     re = model.preconditioner_radius * model.spacing
     lc = lattice_constants(model.spacing, re, model.dim)
-    return assemble_ppe(position, nb.indptr, nb.indices, has_pressure, dirichlet, number_density,
+    return assemble_ppe(position, *nb.within(re), has_pressure, dirichlet, number_density,
                         source, re_lap=re, n0_lap=lc.n0, lam=lc.lam, dim=model.dim,
                         compressibility_diag=_compressibility_diag(model, lc, dt),
                         period=period, volume=volume)[0]
@@ -271,12 +275,13 @@ def active_walls(inner, fluid, indptr, indices):
     Laplacian at the edge of the active zone. In a chute the walls outside the snow's reach are
     most of the particles (docs/performance.md)."""
     out = np.zeros(inner.shape[0], dtype=np.bool_)
-    for i in numba.prange(inner.shape[0]):
-        if inner[i]:
-            for k in range(indptr[i], indptr[i + 1]):
-                if fluid[indices[k]]:
-                    out[i] = True
-                    break
+    rows_on = np.flatnonzero(inner)  # balanced threads (see operators.py)
+    for slot in numba.prange(rows_on.shape[0]):
+        i = rows_on[slot]
+        for k in range(indptr[i], indptr[i + 1]):
+            if fluid[indices[k]]:
+                out[i] = True
+                break
     return out
 
 
@@ -288,8 +293,9 @@ def erosion_deposition(state: ParticleState, model: MPSModel, nb: NeighborList,
     state.mobilised |= (state.kind == Kind.MOVING) & (speed >= e.deposition_speed)
     g = model.gravity_vector
     down = g / max(float(np.linalg.norm(g)), 1e-300)
+    reach = max(model.re_density, e.contact_distance * model.spacing)
     deposit, erode = transitions(state.position, state.velocity, state.kind, state.pressure,
-                                 state.mobilised, nb.indptr, nb.indices, down, model.re_density,
+                                 state.mobilised, *nb.within(reach), down, model.re_density,
                                  e.contact_distance * model.spacing,
                                  np.cos(np.radians(e.support_cone_deg)),
                                  model.rheology.adhesive_force, model.rheology.tan_phi,
@@ -309,7 +315,7 @@ def effective_viscosity(state: ParticleState, model: MPSModel, nb: NeighborList,
     eta0 = model.dynamic_viscosity
     if model.rheology.is_newtonian:
         return np.zeros(state.size), np.where(moving, eta0, 0.0)
-    gdot = shear_rate(state.position, state.velocity, nb.indptr, nb.indices, moving,
+    gdot = shear_rate(state.position, state.velocity, *nb.within(model.re_shear_rate), moving,
                       model.re_shear_rate, model.lattice_shear_rate.n0, model.dim,
                       state.wall_depth,
                       gap, model.wall_mirror_beta_max, period, volume)

@@ -27,9 +27,9 @@ def collide(position, velocity, indptr, indices, moving, distance, restitution, 
     new_position = position.copy()
     hits = np.zeros(n, dtype=np.int32)
     d2 = distance * distance
-    for i in nb.prange(n):
-        if not moving[i]:
-            continue
+    rows_on = np.flatnonzero(moving)  # balanced threads (see operators.py)
+    for slot in nb.prange(rows_on.shape[0]):
+        i = rows_on[slot]
         ux = 0.0
         uy = 0.0
         uz = 0.0

@@ -77,9 +77,9 @@ def _compact_index(has_pressure):
 def _row_counts(position, indptr, indices, has_pressure, dirichlet, index, re, period):
     n = position.shape[0]
     counts = np.zeros(n, dtype=np.int64)
-    for i in nb.prange(n):
-        if not has_pressure[i]:
-            continue
+    rows_on = np.flatnonzero(has_pressure)  # balanced threads (see operators.py)
+    for slot in nb.prange(rows_on.shape[0]):
+        i = rows_on[slot]
         c = 1
         if not dirichlet[i]:
             for k in range(indptr[i], indptr[i + 1]):
@@ -97,9 +97,9 @@ def _row_counts(position, indptr, indices, has_pressure, dirichlet, index, re, p
 def _fill_rows(position, indptr, indices, has_pressure, dirichlet, index, re, diag_extra,
                dirichlet_diag, a_ptr, a_idx, a_val, period, volume):
     n = position.shape[0]
-    for i in nb.prange(n):
-        if not has_pressure[i]:
-            continue
+    rows_on = np.flatnonzero(has_pressure)  # balanced threads (see operators.py)
+    for slot in nb.prange(rows_on.shape[0]):
+        i = rows_on[slot]
         row = index[i]
         p = a_ptr[row]
         if dirichlet[i]:
@@ -240,9 +240,9 @@ def local_minimum_pressure(position, pressure, indptr, indices, has_pressure, re
     """p^_i = min(p_i, min_j p_j) over pressure-carrying neighbours within r_e."""
     n = position.shape[0]
     out = pressure.copy()
-    for i in nb.prange(n):
-        if not has_pressure[i]:
-            continue
+    rows_on = np.flatnonzero(has_pressure)  # balanced threads (see operators.py)
+    for slot in nb.prange(rows_on.shape[0]):
+        i = rows_on[slot]
         pmin = pressure[i]
         for k in range(indptr[i], indptr[i + 1]):
             j = indices[k]
@@ -301,9 +301,9 @@ def dynamic_stabilisation(position, velocity, indptr, indices, moving, distance,
     n = position.shape[0]
     dv = np.zeros((n, 3))
     d2 = distance * distance
-    for i in nb.prange(n):
-        if not moving[i]:
-            continue
+    rows_on = np.flatnonzero(moving)  # balanced threads (see operators.py)
+    for slot in nb.prange(rows_on.shape[0]):
+        i = rows_on[slot]
         ux = 0.0
         uy = 0.0
         uz = 0.0

@@ -146,9 +146,9 @@ def shear_rate(position, velocity, indptr, indices, rows, re, n0, dim, wall_dept
     their own, normally zero, velocity)."""
     n = position.shape[0]
     out = np.zeros(n)
-    for i in nb.prange(n):
-        if not rows[i]:
-            continue
+    rows_on = np.flatnonzero(rows)  # balanced threads (see operators.py)
+    for slot in nb.prange(rows_on.shape[0]):
+        i = rows_on[slot]
         # g_ab = d u_a / d x_b (Eq. 4 per velocity component), scaled by d/n0 below
         gxx = gxy = gxz = gyx = gyy = gyz = gzx = gzy = gzz = 0.0
         for kk in range(indptr[i], indptr[i + 1]):

@@ -69,9 +69,9 @@ def predict_velocity(position, velocity, indptr, indices, moving, eta, rho, grav
     n = position.shape[0]
     out = velocity.copy()
     coef = 2.0 * dim / (lam * n0_lap * rho)
-    for i in nb.prange(n):
-        if not moving[i]:
-            continue
+    rows_on = np.flatnonzero(moving)  # balanced threads (see operators.py)
+    for slot in nb.prange(rows_on.shape[0]):
+        i = rows_on[slot]
         lx = 0.0
         ly = 0.0
         lz = 0.0
@@ -97,9 +97,9 @@ def predict_velocity(position, velocity, indptr, indices, moving, eta, rho, grav
 def _viscous_row_counts(position, indptr, indices, moving, index, re_lap, period):
     n = position.shape[0]
     counts = np.zeros(n, dtype=np.int64)
-    for i in nb.prange(n):
-        if not moving[i]:
-            continue
+    rows_on = np.flatnonzero(moving)  # balanced threads (see operators.py)
+    for slot in nb.prange(rows_on.shape[0]):
+        i = rows_on[slot]
         c = 1
         for k in range(indptr[i], indptr[i + 1]):
             j = indices[k]
@@ -117,9 +117,9 @@ def _viscous_fill(position, velocity, indptr, indices, moving, index, eta, scale
                   re_lap, midpoint, gdot, pressure, law, wall_depth, gap, beta_max, period,
                   a_ptr, a_idx, a_val, rhs, volume):
     n = position.shape[0]
-    for i in nb.prange(n):
-        if not moving[i]:
-            continue
+    rows_on = np.flatnonzero(moving)  # balanced threads (see operators.py)
+    for slot in nb.prange(rows_on.shape[0]):
+        i = rows_on[slot]
         row = index[i]
         p = a_ptr[row]
         q = p + 1

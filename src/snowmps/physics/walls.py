@@ -35,9 +35,9 @@ def wall_gap(position, indptr, indices, rows, wall_depth, period):
     its wall neighbours as min_j (|r_ij| - d_j); inf without wall neighbours."""
     n = position.shape[0]
     out = np.full(n, np.inf)
-    for i in nb.prange(n):
-        if not rows[i]:
-            continue
+    rows_on = np.flatnonzero(rows)  # balanced threads (see operators.py)
+    for slot in nb.prange(rows_on.shape[0]):
+        i = rows_on[slot]
         best = np.inf
         for k in range(indptr[i], indptr[i + 1]):
             j = indices[k]
