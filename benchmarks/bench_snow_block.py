@@ -87,7 +87,7 @@ def main() -> None:
                    help="simulated time (s) run untimed before measuring (default 0.1)")
     p.add_argument("--scheme", default="auto", choices=("auto", "implicit", "explicit"),
                    help="viscous scheme (explicit is limited by the viscous time step)")
-    p.add_argument("--viscous-solver", default="jacobi-cg", choices=("amg-cg", "jacobi-cg"))
+    p.add_argument("--viscous-solver", default="jacobi-cg", choices=("amg-cg", "pyamg-cg", "jacobi-cg"))
     args = p.parse_args()
     r = measure(args.particles, args.steps, args.warmup, args.advance_to, args.scheme,
                 args.viscous_solver)

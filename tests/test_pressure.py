@@ -58,7 +58,7 @@ def test_sealed_cluster_is_pinned_once():
     assert np.isfinite(x).all()
 
 
-@pytest.mark.parametrize("method", ["amg-cg", "jacobi-cg"])
+@pytest.mark.parametrize("method", ["amg-cg", "pyamg-cg", "jacobi-cg"])
 def test_solvers_match_direct_solution(method):
     (a, b, rows, _), _ = _system(hydrostatic(dim=2, spacing=0.025))
     exact = spla.spsolve(a.tocsc(), b)

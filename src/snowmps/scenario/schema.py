@@ -58,7 +58,7 @@ class Numerics(Strict):
                             "0.01 s)")
     radius_density_l0: float = Field(2.1, gt=1, le=5, description="r_e of Eqs. 4 and 7")
     radius_laplacian_l0: float = Field(3.1, gt=1, le=5, description="r_e of Eq. 5")
-    pressure_solver: Literal["amg-cg", "jacobi-cg"] = "amg-cg"
+    pressure_solver: Literal["amg-cg", "pyamg-cg", "jacobi-cg"] = "amg-cg"
     pressure_rtol: float = Field(1e-8, gt=0, lt=1, description="relative residual of the "
                                  "pressure solve")
     preconditioner_radius_l0: float = Field(2.1, gt=1, le=5, description="r_e of the PPE that "

@@ -2,13 +2,17 @@
 
 ``amg-cg``
     scipy's CG preconditioned by one V-cycle of a pyamg smoothed-aggregation hierarchy
-    (Vanek, Mandel & Brezina 1996). Building the hierarchy costs several solves, so it is
+    (Vanek, Mandel & Brezina 1996), the cycle and the products A x run on all threads
+    (:mod:`snowmps.solvers.multigrid`, hybrid symmetric Gauss-Seidel smoothing). Building the hierarchy costs several solves, so it is
     kept while the matrix keeps its size and the iteration count stays below
     ``rebuild_factor`` times the count right after the last build; any SPD preconditioner keeps
     CG exact, a stale one only converges more slowly. The hierarchy may be built on another,
     spectrally equivalent matrix (``solve(..., preconditioner_matrix=...)``): the step passes
     the same PPE assembled with a smaller Laplacian radius (``MPSModel.preconditioner_radius``),
     whose V-cycle is about 3.5 times cheaper for 1.5 times the iterations (docs/performance.md).
+``pyamg-cg``
+    The same, with pyamg's own single-threaded cycle (sequential symmetric Gauss-Seidel) and
+    scipy's products: the reference ``amg-cg`` is measured against (docs/performance.md).
 ``jacobi-cg``
     A compiled CG with diagonal (Jacobi) preconditioning: cheap iterations, but their number
     grows with the domain size in particles.
@@ -21,12 +25,15 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from functools import partial
 
 import numba as nb
 import numpy as np
 import scipy.sparse.linalg as spla
 
-SOLVERS = ("amg-cg", "jacobi-cg")
+from .multigrid import ThreadedVCycle, csr_matvec
+
+SOLVERS = ("amg-cg", "pyamg-cg", "jacobi-cg")
 
 
 @dataclass
@@ -127,6 +134,14 @@ def _deterministic_hierarchy(a):
         np.random.set_state(saved)
 
 
+def _product(a, x):
+    """A x on all threads (scipy's CSR product runs on one)."""
+    out = np.empty(a.shape[0])
+    csr_matvec(a.indptr, a.indices, a.data, np.ascontiguousarray(x, dtype=np.float64).ravel(),
+               out)
+    return out
+
+
 class PressureSolver:
     """Solves A p = b for one named method, keeping what can be reused between steps."""
 
@@ -139,6 +154,7 @@ class PressureSolver:
         self.maxiter = maxiter
         self.rebuild_factor = rebuild_factor
         self._hierarchy = None
+        self._cycle = None  # amg-cg: the threaded cycle on the hierarchy
         self._fresh_iterations = None
         self.setups = 0
 
@@ -166,6 +182,8 @@ class PressureSolver:
                 raise ValueError(f"preconditioner matrix {base.shape} does not match the "
                                  f"system {a.shape}")
             self._hierarchy = _deterministic_hierarchy(base)
+            if self.method == "amg-cg":
+                self._cycle = ThreadedVCycle(self._hierarchy)
             setup = time.perf_counter() - t0
             rebuilt = True
             self.setups += 1
@@ -186,8 +204,12 @@ class PressureSolver:
         def _count(_xk):
             count[0] += 1
 
-        m = self._hierarchy.aspreconditioner(cycle="V")
-        x, _info = spla.cg(a, b, x0=x0, rtol=self.rtol, atol=0.0, maxiter=self.maxiter, M=m,
+        if self.method == "pyamg-cg":
+            op, m = a, self._hierarchy.aspreconditioner(cycle="V")
+        else:
+            op = spla.LinearOperator(a.shape, matvec=partial(_product, a), dtype=np.float64)
+            m = spla.LinearOperator(a.shape, matvec=self._cycle, dtype=np.float64)
+        x, _info = spla.cg(op, b, x0=x0, rtol=self.rtol, atol=0.0, maxiter=self.maxiter, M=m,
                            callback=_count)
         res = float(np.linalg.norm(b - a @ x)) / bnorm
         return x, count[0], res, time.perf_counter() - t0

@@ -1,0 +1,59 @@
+"""The threaded V-cycle of amg-cg (solvers/multigrid.py) against pyamg's own cycle."""
+
+import numba
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from snowmps.cases.tanks import hydrostatic
+from snowmps.solvers.linear import PressureSolver, _deterministic_hierarchy
+from snowmps.solvers.multigrid import ThreadedVCycle, csr_matvec
+
+from test_pressure import _system
+
+
+@pytest.fixture(scope="module")
+def ppe():
+    """A 3D still-tank PPE, big enough (about 5,000 unknowns) for a two-level hierarchy."""
+    (a, b, _rows, _), _ = _system(hydrostatic(dim=3, spacing=0.05, height=0.6, width=0.6))
+    return a, b
+
+
+def test_product_is_scipys_to_the_bit(ppe):
+    a, b = ppe
+    x = np.random.default_rng(0).normal(size=a.shape[0])
+    out = np.empty_like(x)
+    csr_matvec(a.indptr, a.indices, a.data, x, out)
+    assert np.array_equal(out, a @ x)
+
+
+def test_cycle_is_symmetric_positive_and_independent_of_the_thread_count(ppe):
+    a, _ = ppe
+    ml = _deterministic_hierarchy(a)
+    assert len(ml.levels) >= 2  # a real coarse correction is exercised
+    cycle = ThreadedVCycle(ml)
+    rng = np.random.default_rng(1)
+    u, v = rng.normal(size=(2, a.shape[0]))
+    mu, mv = cycle(u), cycle(v)
+    assert abs(u @ mv - v @ mu) < 1e-10 * abs(u @ mv)  # a valid CG preconditioner
+    assert u @ mu > 0 and v @ mv > 0
+    threads = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        one = cycle(u)
+    finally:
+        numba.set_num_threads(threads)
+    assert np.array_equal(one, mu)  # the same bits on one thread as on all
+
+
+def test_threaded_cycle_converges_like_pyamgs(ppe):
+    a, b = ppe
+    exact = sp.linalg.spsolve(a.tocsc(), b)
+    counts = {}
+    for method in ("amg-cg", "pyamg-cg"):
+        x, info = PressureSolver(method, rtol=1e-10).solve(a, b, np.zeros_like(b))
+        assert info.converged
+        np.testing.assert_allclose(x, exact, rtol=1e-7, atol=1e-7 * abs(exact).max())
+        counts[method] = info.iterations
+    # hybrid Gauss-Seidel (Jacobi across 64 blocks) smooths a little less than sequential
+    assert counts["amg-cg"] <= counts["pyamg-cg"] + 2, counts
