@@ -36,14 +36,19 @@ def test_cycle_is_symmetric_positive_and_independent_of_the_thread_count(ppe):
     u, v = rng.normal(size=(2, a.shape[0]))
     mu, mv = cycle(u), cycle(v)
     assert abs(u @ mv - v @ mu) < 1e-10 * abs(u @ mv)  # a valid CG preconditioner
-    assert u @ mu > 0 and v @ mv > 0
+    w = rng.normal(size=(20, a.shape[0]))
+    assert all(x @ cycle(x) > 0 for x in w)  # positive on every probe
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("numba has one thread here: nothing to compare")
     threads = numba.get_num_threads()
     try:
         numba.set_num_threads(1)
         one = cycle(u)
+        numba.set_num_threads(2)
+        two = cycle(u)
     finally:
         numba.set_num_threads(threads)
-    assert np.array_equal(one, mu)  # the same bits on one thread as on all
+    assert np.array_equal(one, two) and np.array_equal(one, mu)  # the same bits on any count
 
 
 def test_threaded_cycle_converges_like_pyamgs(ppe):
@@ -57,3 +62,31 @@ def test_threaded_cycle_converges_like_pyamgs(ppe):
         counts[method] = info.iterations
     # hybrid Gauss-Seidel (Jacobi across 64 blocks) smooths a little less than sequential
     assert counts["amg-cg"] <= counts["pyamg-cg"] + 2, counts
+
+
+def test_one_level_hierarchy_is_a_direct_solve():
+    """Below max_coarse pyamg builds no coarse level: the cycle is then the exact inverse."""
+    (a, b, _rows, _), _ = _system(hydrostatic(dim=2, spacing=0.05))
+    ml = _deterministic_hierarchy(a)
+    assert len(ml.levels) == 1
+    x, info = PressureSolver("amg-cg", rtol=1e-10).solve(a, b, np.zeros_like(b))
+    assert info.iterations <= 1
+    np.testing.assert_allclose(a @ x, b, atol=1e-9 * abs(b).max())
+
+
+def test_list_radius_covers_every_kernel_radius():
+    """A kernel radius beyond r_e,lap (here the shear rate's) widens the neighbour list instead
+    of being cut off at it."""
+    from snowmps.model import MPSModel
+    from snowmps.physics.rheology import Rheology
+    from snowmps.timestep import Workspace, step
+
+    case = hydrostatic(dim=2, spacing=0.05, radius_shear_rate=3.5,
+                       rheology=Rheology("bingham", adhesive_force=1.0))
+    m = case.model
+    assert m.neighbor_radius == pytest.approx(3.5 * m.spacing)
+    w = Workspace(m)
+    step(case.state, m, w, 1e-3)  # the shear rate asks for 3.5 l0: no error
+    assert w.neighbors.cutoff == pytest.approx((3.5 + m.skin) * m.spacing)
+    assert w.neighbors.within(m.re_shear_rate)[1] is w.neighbors.indices
+    assert MPSModel(dim=2, spacing=0.05).neighbor_radius == pytest.approx(3.1 * 0.05)

@@ -38,3 +38,25 @@ def test_model_rejects_bad_options():
         MPSModel(dim=2, spacing=0.01, source_term="nope")
     with pytest.raises(ValueError, match="spacing"):
         MPSModel(dim=2, spacing=-1.0)
+
+
+def test_near_list_changes_no_bit_of_a_step(monkeypatch):
+    """The r_e kernels loop over the near list; with the full list instead every number of
+    20 steps of a 3D dam break (collisions, surface, PPE, correction) is the same."""
+    from snowmps.cases.tanks import dam_break
+    from snowmps.neighbors import NeighborList
+    from snowmps.timestep import Workspace, step
+
+    def run():
+        case = dam_break(dim=3, spacing=0.04)
+        m, s = case.model, case.state
+        w = Workspace(m)
+        for _ in range(20):
+            step(s, m, w, 2e-3)
+        return s.position.copy(), s.pressure.copy()
+
+    near = run()
+    monkeypatch.setattr(NeighborList, "within", lambda self, radius: (self.indptr, self.indices))
+    full = run()
+    assert np.array_equal(near[0], full[0]) and np.array_equal(near[1], full[1])
+    assert np.abs(near[1]).max() > 0

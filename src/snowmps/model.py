@@ -132,8 +132,7 @@ class MPSModel:
         if any(length < 0.0 for length in self.periodic_length):
             raise ValueError("periodic_length must be >= 0 m on every axis (0 = not periodic), "
                              f"got {self.periodic_length}")
-        cutoff = max(self.radius_density, self.radius_laplacian) * self.spacing \
-            + self.skin * self.spacing
+        cutoff = self.neighbor_radius + self.skin * self.spacing
         for k, length in enumerate(self.periodic_length):
             if length > 0.0 and np.floor(length / cutoff) < 3:
                 raise ValueError(
@@ -145,6 +144,17 @@ class MPSModel:
                            lattice_constants(self.spacing, self.re_laplacian, self.dim))
         object.__setattr__(self, "lattice_shear_rate",
                            lattice_constants(self.spacing, self.re_shear_rate, self.dim))
+
+    @property
+    def neighbor_radius(self) -> float:
+        """The neighbour list's radius (m, without the skin): the largest distance any kernel
+        of the step looks at (r_e, r_e,lap, the shear-rate radius, the collision and
+        stabilisation distances, and the erosion contact distance when erosion is on)."""
+        reach = [self.radius_density, self.radius_laplacian, self.radius_shear_rate,
+                 self.collision_distance, self.dynamic_stabilisation]
+        if self.erosion.enabled:
+            reach.append(self.erosion.contact_distance)
+        return max(reach) * self.spacing
 
     @property
     def re_density(self) -> float:

@@ -83,7 +83,7 @@ class Workspace:
 
     def _build(self, state: ParticleState, position: np.ndarray, same_order: bool) -> None:
         m = self.model
-        radius = max(m.re_density, m.re_laplacian)
+        radius = m.neighbor_radius
         rows = state.kind != Kind.DUMMY_WALL
         self.neighbors = NeighborList.build(position, radius, m.skin * m.spacing, rows,
                                             self.builds,
@@ -99,7 +99,7 @@ class Workspace:
         m = self.model
         reorder = self.builds % m.resort_interval == 0
         if reorder:
-            state.permute(cell_order(state.position, max(m.re_density, m.re_laplacian),
+            state.permute(cell_order(state.position, m.neighbor_radius,
                                      self.period, self.lo))
             self.solver.invalidate()
             self.viscous_solver.invalidate()

@@ -87,7 +87,8 @@ def _row_counts(position, indptr, indices, has_pressure, dirichlet, index, re, p
                 if not has_pressure[j] or dirichlet[j]:
                     continue
                 dx, dy, dz = displacement(position, i, j, period)
-                if dx * dx + dy * dy + dz * dz < re * re:
+                # the same test as _fill_rows: r2 < re^2 and sqrt(r2) < re differ by an ulp
+                if np.sqrt(dx * dx + dy * dy + dz * dz) < re:
                     c += 1
         counts[index[i]] = c
     return counts
@@ -96,7 +97,6 @@ def _row_counts(position, indptr, indices, has_pressure, dirichlet, index, re, p
 @nb.njit(parallel=True, cache=True)
 def _fill_rows(position, indptr, indices, has_pressure, dirichlet, index, re, diag_extra,
                dirichlet_diag, a_ptr, a_idx, a_val, period, volume):
-    n = position.shape[0]
     rows_on = np.flatnonzero(has_pressure)  # balanced threads (see operators.py)
     for slot in nb.prange(rows_on.shape[0]):
         i = rows_on[slot]
@@ -238,7 +238,6 @@ GRADIENTS = ("koshizuka-oka", "plain")
 @nb.njit(parallel=True, cache=True)
 def local_minimum_pressure(position, pressure, indptr, indices, has_pressure, re, period=None):
     """p^_i = min(p_i, min_j p_j) over pressure-carrying neighbours within r_e."""
-    n = position.shape[0]
     out = pressure.copy()
     rows_on = np.flatnonzero(has_pressure)  # balanced threads (see operators.py)
     for slot in nb.prange(rows_on.shape[0]):

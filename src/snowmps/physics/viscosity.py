@@ -66,7 +66,6 @@ def predict_velocity(position, velocity, indptr, indices, moving, eta, rho, grav
     """Explicit Eq. 10 with a per-particle viscosity eta (Pa s) and the pair viscosity of
     ``midpoint`` (else harmonic; gdot, pressure, law as in physics/rheology.py); returns u*
     (rows of fixed particles keep their velocity)."""
-    n = position.shape[0]
     out = velocity.copy()
     coef = 2.0 * dim / (lam * n0_lap * rho)
     rows_on = np.flatnonzero(moving)  # balanced threads (see operators.py)
@@ -106,7 +105,7 @@ def _viscous_row_counts(position, indptr, indices, moving, index, re_lap, period
             if not moving[j]:
                 continue
             dx, dy, dz = displacement(position, i, j, period)
-            if dx * dx + dy * dy + dz * dz < re_lap * re_lap:
+            if np.sqrt(dx * dx + dy * dy + dz * dz) < re_lap:  # the test of _viscous_fill
                 c += 1
         counts[index[i]] = c
     return counts
@@ -116,7 +115,6 @@ def _viscous_row_counts(position, indptr, indices, moving, index, re_lap, period
 def _viscous_fill(position, velocity, indptr, indices, moving, index, eta, scale, gravity, dt,
                   re_lap, midpoint, gdot, pressure, law, wall_depth, gap, beta_max, period,
                   a_ptr, a_idx, a_val, rhs, volume):
-    n = position.shape[0]
     rows_on = np.flatnonzero(moving)  # balanced threads (see operators.py)
     for slot in nb.prange(rows_on.shape[0]):
         i = rows_on[slot]

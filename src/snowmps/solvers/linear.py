@@ -161,6 +161,7 @@ class PressureSolver:
     def invalidate(self) -> None:
         """Forget the preconditioner (particles were reordered or removed)."""
         self._hierarchy = None
+        self._cycle = None
 
     def solve(self, a, b, x0, preconditioner_matrix=None) -> tuple[np.ndarray, SolveInfo]:
         """Solve A x = b from x0. ``preconditioner_matrix``: a callable giving the SPD matrix
@@ -191,7 +192,7 @@ class PressureSolver:
         if rebuilt:
             self._fresh_iterations = max(it, 1)
         elif it > self.rebuild_factor * self._fresh_iterations + 2 or res > self.rtol:
-            self._hierarchy = None  # stale: rebuild for the next step
+            self.invalidate()  # stale: rebuild for the next step
         return x, SolveInfo(it, res, res <= self.rtol, setup, t_solve, rebuilt)
 
     def _pcg(self, a, b, x0):

@@ -90,9 +90,7 @@ class _Level:
         self.r = None if r is None else _csr(r)
         d = self.a.diagonal()
         self.inv_diag = np.where(d != 0.0, 1.0 / np.where(d != 0.0, d, 1.0), 0.0)
-        m = self.a.shape[0]
-        self.x = np.zeros(m)
-        self.res = np.zeros(m)
+        self.res = np.zeros(self.a.shape[0])
 
 
 class ThreadedVCycle:
@@ -104,7 +102,6 @@ class ThreadedVCycle:
         coarse = _csr(levels[-1].A).toarray()
         self.coarse = scipy.linalg.pinvh(coarse)
         self.blocks = blocks
-        self.shape = self.levels[0].a.shape if self.levels else coarse.shape
 
     def _smooth(self, lv, x, b):
         a = lv.a
