@@ -8,6 +8,12 @@ is its own. The run starts with the column released and measures steps after a w
 
     python benchmarks/bench_dam_break.py                 # ~100k and ~400k particles
     python benchmarks/bench_dam_break.py --particles 100000 --steps 30 --solver jacobi-cg
+    python benchmarks/bench_dam_break.py --particles 100000 --advance-to 0.05 --set skin=0.5
+
+The fluid fraction of the tank grows with resolution (walls scale with l0^-2, the column with
+l0^-3: 27 % of the particles at 100k, 41 % at 400k), so the cost per particle-step, walls
+included, grows with size even where the cost per fluid particle-step does not; both are
+printed.
 """
 
 from __future__ import annotations
@@ -51,6 +57,8 @@ def measure(target: int, steps: int, warmup: int, options: dict, advance_to: flo
     iters = []
     t_all = 0.0
     for k in range(warmup + steps):
+        if k == warmup:  # list builds and AMG set-ups inside the measured window only
+            builds0, setups0 = work.builds, work.solver.setups
         dt = m.stable_dt(max_speed(s))
         t0 = time.perf_counter()
         info = step(s, m, work, dt)
@@ -73,9 +81,11 @@ def measure(target: int, steps: int, warmup: int, options: dict, advance_to: flo
     return dict(output_seconds_per_snapshot=output_seconds, particles=n, counts=s.counts(),
                 spacing_m=sp, steps=steps,
                 particle_steps_per_second=n * steps / t_all, seconds_per_step=t_all / steps,
+                fluid_particle_steps_per_second=s.counts()["moving"] * steps / t_all,
                 stage_seconds_per_step={k: v / steps for k, v in totals.items()},
                 solver=m.solver, rtol=m.solver_rtol, mean_iterations=float(np.mean(iters)),
-                neighbor_builds=work.builds, preconditioner_setups=work.solver.setups,
+                neighbor_builds=work.builds - builds0,
+                preconditioner_setups=work.solver.setups - setups0,
                 peak_rss_MiB=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
 
 
@@ -94,9 +104,17 @@ def main() -> None:
     p.add_argument("--advance-to", type=float, default=0.0,
                    help="simulated time (s) to run untimed before measuring (default 0: the "
                         "first steps after release)")
+    p.add_argument("--set", action="append", default=[], metavar="OPTION=VALUE",
+                   help="any other MPSModel option, e.g. --set skin=0.5 (repeatable)")
     p.add_argument("--one", action="store_true", help=argparse.SUPPRESS)
     args = p.parse_args()
     options = {}
+    for item in args.set:
+        key, _, text = item.partition("=")
+        try:
+            options[key] = int(text) if text.isdigit() else float(text)
+        except ValueError:
+            options[key] = text
     if args.solver:
         options["solver"] = args.solver
     if args.rtol:
@@ -122,13 +140,16 @@ def main() -> None:
                           ("--viscous-scheme", args.viscous_scheme)):
             if val:
                 cmd += [flag, str(val)]
+        for item in args.set:
+            cmd += ["--set", item]
         out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
         results.append(json.loads(out.strip().splitlines()[-1]))
     for r in results:
         stages = ", ".join(f"{k} {v * 1e3:.0f}" for k, v in r["stage_seconds_per_step"].items())
         print(f"{r['particles']:>8d} particles (l0 = {r['spacing_m'] * 1e3:.2f} mm, "
               f"{r['counts']['moving']} fluid): {r['particle_steps_per_second']:,.0f} "
-              f"particle-steps/s, {r['seconds_per_step']:.3f} s/step; ms/step: {stages}; "
+              f"particle-steps/s ({r['fluid_particle_steps_per_second']:,.0f} fluid), "
+              f"{r['seconds_per_step']:.3f} s/step; ms/step: {stages}; "
               f"{r['solver']} rtol {r['rtol']:g}, {r['mean_iterations']:.1f} iterations, "
               f"{r['neighbor_builds']} list builds, {r['preconditioner_setups']} AMG set-ups; "
               f"VTU snapshot {r['output_seconds_per_snapshot'] * 1e3:.0f} ms; "
@@ -136,8 +157,11 @@ def main() -> None:
     if len(results) >= 2:
         c0 = 1 / results[0]["particle_steps_per_second"]
         c1 = 1 / results[-1]["particle_steps_per_second"]
+        f0 = 1 / results[0]["fluid_particle_steps_per_second"]
+        f1 = 1 / results[-1]["fluid_particle_steps_per_second"]
         print(f"cost per particle-step grows {100 * (c1 / c0 - 1):+.0f} % from "
-              f"{results[0]['particles']} to {results[-1]['particles']} particles")
+              f"{results[0]['particles']} to {results[-1]['particles']} particles "
+              f"(per fluid particle-step {100 * (f1 / f0 - 1):+.0f} %)")
     print(json.dumps(results))
 
 

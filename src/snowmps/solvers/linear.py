@@ -47,15 +47,6 @@ class SolveInfo:
 
 
 @nb.njit(parallel=True, cache=True)
-def _matvec(a_ptr, a_idx, a_val, x, out):
-    for r in nb.prange(a_ptr.shape[0] - 1):
-        s = 0.0
-        for k in range(a_ptr[r], a_ptr[r + 1]):
-            s += a_val[k] * x[a_idx[k]]
-        out[r] = s
-
-
-@nb.njit(parallel=True, cache=True)
 def _diagonal(a_ptr, a_idx, a_val):
     m = a_ptr.shape[0] - 1
     d = np.ones(m)
@@ -84,7 +75,7 @@ def jacobi_cg(a_ptr, a_idx, a_val, b, x0, rtol, maxiter):
         return np.zeros(m), 0, 0.0
     inv_d = 1.0 / _diagonal(a_ptr, a_idx, a_val)
     ax = np.empty(m)
-    _matvec(a_ptr, a_idx, a_val, x, ax)
+    csr_matvec(a_ptr, a_idx, a_val, x, ax)
     r = b - ax
     z = r * inv_d
     p = z.copy()
@@ -93,7 +84,7 @@ def jacobi_cg(a_ptr, a_idx, a_val, b, x0, rtol, maxiter):
     it = 0
     q = np.empty(m)
     while rnorm > rtol * bnorm and it < maxiter:
-        _matvec(a_ptr, a_idx, a_val, p, q)
+        csr_matvec(a_ptr, a_idx, a_val, p, q)
         alpha = rz / _dot(p, q)
         rr = 0.0
         rz_new = 0.0
