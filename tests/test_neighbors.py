@@ -176,3 +176,23 @@ def test_near_list_holds_every_close_pair_in_the_full_lists_order(rng):
     assert nl.within(0.12)[1] is nl.indices  # beyond the near radius: the full list
     with pytest.raises(ValueError, match="beyond the neighbour list"):
         nl.within(0.16)
+
+
+def test_near_list_single_pass_and_its_fallbacks_agree(rng):
+    """Near capacities from the previous build (single pass), too small near capacities (the
+    near list is filtered from the full one), too small full capacities (count, then fill):
+    the same two lists every time."""
+    pos = rng.uniform(0, 1, size=(500, 3))
+    fresh = NeighborList.build(pos, radius=0.15, skin=0.02, near_radius=0.1)
+    moved = pos + rng.uniform(-0.003, 0.003, size=pos.shape)
+    ref = NeighborList.build(moved, radius=0.15, skin=0.02, near_radius=0.1)
+    starved_near = NeighborList.build(pos, radius=0.15, skin=0.02, near_radius=0.1)
+    starved_near.near_indptr = np.zeros_like(starved_near.near_indptr)  # capacities 8 < counts
+    starved_full = NeighborList.build(pos, radius=0.15, skin=0.02, near_radius=0.1)
+    starved_full.indptr = np.zeros_like(starved_full.indptr)
+    assert np.diff(ref.near_indptr).max() > 8 and np.diff(ref.indptr).max() > 4
+    for previous in (fresh, starved_near, starved_full):
+        again = NeighborList.build(moved, radius=0.15, skin=0.02, near_radius=0.1,
+                                   previous=previous)
+        for name in ("indptr", "indices", "near_indptr", "near_indices"):
+            assert np.array_equal(getattr(again, name), getattr(ref, name)), name

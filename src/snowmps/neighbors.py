@@ -7,7 +7,7 @@ radius they need, so one list serves the number density (r_e), the gradient and 
 since the build (the Verlet criterion); :class:`NeighborList` tracks that explicitly.
 
 A second, *near* list holds the pairs within a smaller radius + skin (r_e of Eqs. 4 and 7),
-filtered from the full one in its order. The kernels of radius r_e loop over it: in 3D at
+written in the same pass, in the full list's order. The kernels of radius r_e loop over it: in 3D at
 r_e = 2.1 l0 and r_e,lap = 3.1 l0 (skin 0.3 l0) it has (2.4/3.4)^3 = 35 % of the pairs, and
 since a row keeps its order and only pairs beyond the kernel's radius are left out, every sum
 is the same to the last bit (:meth:`NeighborList.within`).
@@ -91,13 +91,16 @@ def _cell_range(c, size, periodic):
 
 @nb.njit(parallel=True, cache=True)
 def _fill_pairs(position, row_mask, cell, cell_start, order, shape, cutoff2, start, capacity,
-                buffer, period):
+                buffer, near2, near_start, near_capacity, near_buffer, period):
     """Row i writes at most capacity[i] neighbours into buffer from start[i] and returns the
     true counts (a count above the capacity means the row overflowed). With zero capacities
     this is the counting pass; with the counts as capacities and indptr as starts, the fill.
+    The pairs closer than sqrt(near2) go, in the same order, into the near list
+    (near_start, near_capacity, near_buffer) in the same pass; near2 = 0: no near list.
     Neighbour cells wrap and distances are minimum images on periodic axes (period[k] > 0)."""
     n = position.shape[0]
     counts = np.zeros(n, dtype=np.int64)
+    near_counts = np.zeros(n, dtype=np.int64)
     sy = shape[2]
     sx = shape[1] * shape[2]
     rows_on = np.flatnonzero(row_mask)  # balanced threads (see operators.py)
@@ -108,8 +111,11 @@ def _fill_pairs(position, row_mask, cell, cell_start, order, shape, cutoff2, sta
         cy = (c // sy) % shape[1]
         cz = c % sy
         k = 0
+        kn = 0
         cap = capacity[i]
         base = start[i]
+        near_cap = near_capacity[i]
+        near_base = near_start[i]
         px = _is_periodic(period, 0)
         py = _is_periodic(period, 1)
         pz = _is_periodic(period, 2)
@@ -128,12 +134,18 @@ def _fill_pairs(position, row_mask, cell, cell_start, order, shape, cutoff2, sta
                         if j == i:
                             continue
                         dx, dy, dz = displacement(position, i, j, period)
-                        if dx * dx + dy * dy + dz * dz < cutoff2:
+                        d2 = dx * dx + dy * dy + dz * dz
+                        if d2 < cutoff2:
                             if k < cap:
                                 buffer[base + k] = j
                             k += 1
+                            if d2 < near2:
+                                if kn < near_cap:
+                                    near_buffer[near_base + kn] = j
+                                kn += 1
         counts[i] = k
-    return counts
+        near_counts[i] = kn
+    return counts, near_counts
 
 
 @nb.njit(parallel=True, cache=True)
@@ -255,6 +267,15 @@ def build_neighbor_csr(position: np.ndarray, cutoff: float, row_mask: np.ndarray
     ``None`` = 0). On a periodic axis the grid spans [lo, lo + L) (:func:`cell_grid`), the
     neighbour cells wrap and |r_j - r_i| is the minimum-image distance.
     """
+    return build_neighbor_lists(position, cutoff, 0.0, row_mask, capacity, None, period, lo)[:2]
+
+
+def build_neighbor_lists(position, cutoff, near_cutoff, row_mask=None, capacity=None,
+                         near_capacity=None, period=None, lo=None):
+    """:func:`build_neighbor_csr` and, from the same pass, the near list of the pairs closer
+    than ``near_cutoff`` (0: none), each row in the full list's order. Returns (indptr,
+    indices, near_indptr, near_indices); capacities as in :func:`build_neighbor_csr`, the
+    single pass needing both."""
     position = np.ascontiguousarray(position, dtype=np.float64)
     period, lo = _periodic_arrays(period, lo)
     n = position.shape[0]
@@ -264,22 +285,43 @@ def build_neighbor_csr(position: np.ndarray, cutoff: float, row_mask: np.ndarray
     cell = _cell_coordinates(position, origin, size, shape, period)
     cell_start, order = counting_sort(cell, int(np.prod(shape)))
     cutoff2 = cutoff * cutoff
-    if capacity is not None and capacity.shape == (n,):
-        start = _offsets(capacity)
+    near2 = near_cutoff * near_cutoff
+    nothing = np.zeros(n, dtype=np.int64)
+    if near_cutoff <= 0.0:
+        near_capacity = nothing
+    if (capacity is not None and capacity.shape == (n,) and near_capacity is not None
+            and near_capacity.shape == (n,)):
+        start, near_start = _offsets(capacity), _offsets(near_capacity)
         buffer = np.empty(start[-1], dtype=np.int32)
-        counts = _fill_pairs(position, row_mask, cell, cell_start, order, shape, cutoff2,
-                             start, capacity, buffer, period)
+        near_buffer = np.empty(near_start[-1], dtype=np.int32)
+        counts, near_counts = _fill_pairs(position, row_mask, cell, cell_start, order, shape,
+                                          cutoff2, start, capacity, buffer, near2, near_start,
+                                          near_capacity, near_buffer, period)
         if (counts <= capacity).all():
             indptr = _offsets(counts)
-            return indptr, _compact(buffer, start, counts, indptr)
-    nothing = np.zeros(n, dtype=np.int64)
-    counts = _fill_pairs(position, row_mask, cell, cell_start, order, shape, cutoff2,
-                         nothing, nothing, np.empty(0, dtype=np.int32), period)
-    indptr = _offsets(counts)
+            indices = _compact(buffer, start, counts, indptr)
+            if (near_counts <= near_capacity).all():
+                near_ptr = _offsets(near_counts)
+                return (indptr, indices, near_ptr,
+                        _compact(near_buffer, near_start, near_counts, near_ptr))
+            # only the near list overflowed: filter it from the full one (one pass, not two)
+            return (indptr, indices) + filter_csr(position, indptr, indices, near_cutoff, period)
+    empty = np.empty(0, dtype=np.int32)
+    counts, near_counts = _fill_pairs(position, row_mask, cell, cell_start, order, shape,
+                                      cutoff2, nothing, nothing, empty, near2, nothing, nothing,
+                                      empty, period)
+    indptr, near_ptr = _offsets(counts), _offsets(near_counts)
     indices = np.empty(indptr[-1], dtype=np.int32)
+    near_indices = np.empty(near_ptr[-1], dtype=np.int32)
     _fill_pairs(position, row_mask, cell, cell_start, order, shape, cutoff2, indptr, counts,
-                indices, period)
-    return indptr, indices
+                indices, near2, near_ptr, near_counts, near_indices, period)
+    return indptr, indices, near_ptr, near_indices
+
+
+def _margin(counts: np.ndarray, least: int = 4, share: int = 8) -> np.ndarray:
+    """Capacities for a single-pass fill from the previous build's row counts: each row gets
+    ``least`` or 1/``share`` more, whichever is more (near rows change relatively more)."""
+    return counts + np.maximum(least, counts // share)
 
 
 def _offsets(counts: np.ndarray) -> np.ndarray:
@@ -333,16 +375,19 @@ class NeighborList:
         list of the pairs within near_radius + skin (module docstring)."""
         period, lo = _periodic_arrays(period, lo)
         cutoff = radius + skin
-        capacity = None
+        near = near_radius is not None and near_radius < radius
+        capacity = near_capacity = None
         if previous is not None and len(previous.indptr) == len(position) + 1:
-            counts = np.diff(previous.indptr)
-            capacity = counts + np.maximum(4, counts // 8)
-        indptr, indices = build_neighbor_csr(position, cutoff, row_mask, capacity, period, lo)
+            capacity = _margin(np.diff(previous.indptr))
+            if near and previous.near_indptr is not None:
+                near_capacity = _margin(np.diff(previous.near_indptr), 8, 4)
+        indptr, indices, near_ptr, near_idx = build_neighbor_lists(
+            position, cutoff, near_radius + skin if near else 0.0, row_mask, capacity,
+            near_capacity, period, lo)
         out = cls(indptr, indices, cutoff, skin, position.copy(), builds + 1, period, lo)
-        if near_radius is not None and near_radius < radius:
+        if near:
             out.near_radius = float(near_radius)
-            out.near_indptr, out.near_indices = filter_csr(position, indptr, indices,
-                                                           near_radius + skin, period)
+            out.near_indptr, out.near_indices = near_ptr, near_idx
         return out
 
     def within(self, radius: float) -> tuple[np.ndarray, np.ndarray]:
