@@ -90,3 +90,40 @@ def test_list_radius_covers_every_kernel_radius():
     assert w.neighbors.cutoff == pytest.approx((3.5 + m.skin) * m.spacing)
     assert w.neighbors.within(m.re_shear_rate)[1] is w.neighbors.indices
     assert MPSModel(dim=2, spacing=0.05).neighbor_radius == pytest.approx(3.1 * 0.05)
+
+
+def test_fine_level_refresh(ppe):
+    """Refreshing the finest level with the matrix the hierarchy was built on changes no bit;
+    a matrix of another size is refused."""
+    a, _ = ppe
+    cycle = ThreadedVCycle(_deterministic_hierarchy(a))
+    u = np.random.default_rng(3).normal(size=a.shape[0])
+    before = cycle(u)
+    cycle.refresh_fine(a.copy())
+    assert np.array_equal(cycle(u), before)
+    with pytest.raises(ValueError, match="does not match"):
+        cycle.refresh_fine(a[:-1, :-1])
+
+
+def test_rows_stay_while_the_hierarchy_is_kept():
+    """The PPE's row set (active walls plus spare rows) is kept between steps while amg-cg
+    keeps its hierarchy, covers every pressure-carrying particle, and is chosen anew after
+    the hierarchy is dropped."""
+    from snowmps.cases.tanks import dam_break
+    from snowmps.state import Kind
+    from snowmps.timestep import Workspace, step
+
+    case = dam_break(dim=2, spacing=0.01)
+    m, s = case.model, case.state
+    w = Workspace(m)
+    step(s, m, w, 1e-3)
+    first = w._ppe_rows
+    inner = s.kind == Kind.INNER_WALL
+    assert first is not None and (first & inner).sum() < inner.sum()  # not all walls
+    for _ in range(3):
+        info = step(s, m, w, 1e-3)
+        assert not info.solve.rebuilt
+    assert w._ppe_rows is first
+    w.solver.invalidate()
+    step(s, m, w, 1e-3)
+    assert w._ppe_rows is not first

@@ -69,3 +69,35 @@ def test_solvers_match_direct_solution(method):
     # warm start from the solution: (almost) no work
     x2, info2 = solver.solve(a, b, exact)
     assert info2.iterations <= 1
+
+
+def test_spare_rows_leave_the_pressure_carrying_system_unchanged():
+    """Rows for particles outside has_pressure are decoupled p = 0 rows that no other row sees:
+    the solution on the pressure-carrying particles is the one without them."""
+    case = hydrostatic(dim=2, spacing=0.05)
+    m, s = case.model, case.state
+    ip, ix = build_neighbor_csr(s.position, m.re_laplacian, s.kind != Kind.DUMMY_WALL)
+    has_p = s.kind != Kind.DUMMY_WALL
+    nd, cnt = number_density(s.position, ip, ix, has_p, np.ones(s.size, bool), m.re_density)
+    ld, ll = m.lattice_density, m.lattice_laplacian
+    surf = detect_free_surface(nd, cnt, has_p, ld.n0, ld.count, 0.97, 0.85)
+    src = np.where(has_p, -1e5, 0.0)
+    inner = np.flatnonzero(s.kind == Kind.INNER_WALL)
+    active = has_p.copy()
+    active[inner[::3]] = False  # a third of the inner walls out of the system...
+    spare = active | (s.kind == Kind.INNER_WALL)  # ...but kept as spare rows
+    kw = dict(re_lap=m.re_laplacian, n0_lap=ll.n0, lam=ll.lam, dim=m.dim)
+    a0, b0, rows0, d0 = assemble_ppe(s.position, ip, ix, active, surf, nd, src, **kw)
+    a1, b1, rows1, d1 = assemble_ppe(s.position, ip, ix, active, surf, nd, src, rows_mask=spare,
+                                     **kw)
+    assert len(rows1) == spare.sum() > len(rows0)
+    assert np.array_equal(d0, d1)  # spare rows are not reported as free surface
+    p0, p1 = np.zeros(s.size), np.zeros(s.size)
+    p0[rows0] = spla.spsolve(a0.tocsc(), b0)
+    p1[rows1] = spla.spsolve(a1.tocsc(), b1)
+    np.testing.assert_allclose(p1, p0, rtol=1e-12, atol=1e-12 * abs(p0).max())
+    assert abs(p0).max() > 0
+    is_spare = ~active[rows1]
+    assert np.all(b1[is_spare] == 0)
+    assert np.all(np.diff(a1.indptr)[is_spare] == 1)  # diagonal only: decoupled
+    assert abs(a1 - a1.T).max() < 1e-12

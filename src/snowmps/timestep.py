@@ -77,6 +77,7 @@ class Workspace:
                                              model.solver_maxiter)
         self.neighbors: NeighborList | None = None
         self.builds = 0
+        self._ppe_rows: np.ndarray | None = None  # see pressure_rows
         # None when no axis is periodic: the kernels then compile without any wrapping
         self.period = model.period if model.is_periodic else None
         self.lo = model.periodic_origin
@@ -105,6 +106,34 @@ class Workspace:
             self.viscous_solver.invalidate()
         self._build(state, state.position, same_order=not reorder)
 
+    def pressure_rows(self, has_pressure: np.ndarray, inner: np.ndarray) -> np.ndarray:
+        """The PPE's rows: the pressure-carrying particles plus spare rows for the inner walls
+        that may become active soon, kept while the AMG hierarchy is kept.
+
+        With ``active_walls_only`` the set of active walls changes at almost every neighbour
+        list build in a moving flow, and with it the matrix size, which forced a new AMG
+        hierarchy each time (measured: 3D dam break at t = 0.05 s, 100k particles, 5 set-ups
+        in 10 steps, 90 ms per step). The row set is therefore chosen when a hierarchy is
+        built: the active walls plus the inner walls that have an active wall or a fluid
+        particle in their list (one more list radius, about 3.4 l0, of margin). Walls in it
+        that are not active get decoupled spare rows (:func:`assemble_ppe`), so the pressures
+        are those of the plain system. It is chosen anew when the hierarchy is dropped (stale,
+        reorder, erosion) or when an active wall falls outside it. Meanwhile amg-cg smooths
+        with the current step's matrix once CG needs more iterations than after the build
+        (``ThreadedVCycle.refresh_fine``). Measured at t = 0.05 s: 1 set-up instead of 5 in
+        10 steps, 15 CG iterations instead of 14, 263,008 instead of 229,890 particle-steps/s.
+        """
+        if not (self.model.active_walls_only and self.model.solver == "amg-cg"):
+            return has_pressure  # (jacobi-cg keeps nothing; pyamg-cg cannot refresh its cycle)
+        rows = self._ppe_rows
+        if (rows is None or rows.shape != has_pressure.shape
+                or not self.solver.has_preconditioner or (has_pressure & ~rows).any()):
+            nb = self.neighbors
+            rows = has_pressure | active_walls(inner, has_pressure, nb.indptr, nb.indices)
+            self._ppe_rows = rows
+            self.solver.invalidate()  # a new row set: a new hierarchy
+        return rows
+
     def refresh(self, state: ParticleState, position: np.ndarray) -> None:
         """Neighbours valid at intermediate positions (no reordering mid-step)."""
         if self.neighbors.needs_rebuild(position):
@@ -131,6 +160,7 @@ def step(state: ParticleState, model: MPSModel, work: Workspace, dt: float) -> S
     moving = kind == Kind.MOVING
     erodible = kind == Kind.ERODIBLE
     inner = kind == Kind.INNER_WALL
+    all_inner = inner
     if model.active_walls_only:  # walls out of reach of the snow carry no pressure
         inner = active_walls(inner, moving | erodible, work.neighbors.indptr,
                              work.neighbors.indices)
@@ -184,17 +214,18 @@ def step(state: ParticleState, model: MPSModel, work: Workspace, dt: float) -> S
                          n0=ld.n0, re=model.re_density, dim=d,
                          relaxation=model.source_relaxation, period=period, volume=volume)
     kappa_diag = _compressibility_diag(model, ll, dt)
+    ppe_rows = work.pressure_rows(has_pressure, all_inner)
     a, b, rows, dirichlet = assemble_ppe(r_star, nb.indptr, nb.indices, has_pressure, surface,
                                          n_star, source, re_lap=model.re_laplacian,
                                          n0_lap=ll.n0, lam=ll.lam, dim=d,
                                          compressibility_diag=kappa_diag, period=period,
-                                         volume=volume)
+                                         volume=volume, rows_mask=ppe_rows)
     lap("assembly")
 
     sparse = None  # the same rows with the smaller radius, for the AMG hierarchy only
     if model.preconditioner_radius < model.radius_laplacian:
         sparse = partial(_preconditioner_matrix, model, dt, r_star, nb, has_pressure,
-                         dirichlet, n_star, source, period, volume)
+                         dirichlet, n_star, source, period, volume, ppe_rows)
     p_rows, info = work.solver.solve(a, b, state.pressure[rows], sparse)
     seconds["setup"] += info.setup_seconds
     seconds["solve"] += info.solve_seconds
@@ -204,6 +235,7 @@ def step(state: ParticleState, model: MPSModel, work: Workspace, dt: float) -> S
         np.maximum(p_rows, 0.0, out=p_rows)
     pressure = np.zeros(state.size)
     pressure[rows] = p_rows
+    pressure[~has_pressure] = 0.0  # the spare rows' p (zero to the solver's tolerance)
     grad_p = pressure_gradient(model.pressure_gradient, r_star, pressure, near_ptr, near_idx,
                                moving, has_pressure, model.re_density, ld.n0, d, period,
                                volume)
@@ -248,7 +280,7 @@ def step(state: ParticleState, model: MPSModel, work: Workspace, dt: float) -> S
 
 
 def _preconditioner_matrix(model, dt, position, nb, has_pressure, dirichlet, number_density,
-                           source, period, volume):
+                           source, period, volume, rows_mask):
     """The step's PPE over the same rows and Dirichlet set, assembled with r_e =
     ``preconditioner_radius`` (sparser; amg-cg builds its hierarchy on it)."""
     re = model.preconditioner_radius * model.spacing
@@ -256,7 +288,7 @@ def _preconditioner_matrix(model, dt, position, nb, has_pressure, dirichlet, num
     return assemble_ppe(position, *nb.within(re), has_pressure, dirichlet, number_density,
                         source, re_lap=re, n0_lap=lc.n0, lam=lc.lam, dim=model.dim,
                         compressibility_diag=_compressibility_diag(model, lc, dt),
-                        period=period, volume=volume)[0]
+                        period=period, volume=volume, rows_mask=rows_mask)[0]
 
 
 def _compressibility_diag(model, lattice, dt):

@@ -74,14 +74,14 @@ def _compact_index(has_pressure):
 
 
 @nb.njit(parallel=True, cache=True)
-def _row_counts(position, indptr, indices, has_pressure, dirichlet, index, re, period):
+def _row_counts(position, indptr, indices, rows, has_pressure, dirichlet, index, re, period):
     n = position.shape[0]
     counts = np.zeros(n, dtype=np.int64)
-    rows_on = np.flatnonzero(has_pressure)  # balanced threads (see operators.py)
+    rows_on = np.flatnonzero(rows)  # balanced threads (see operators.py)
     for slot in nb.prange(rows_on.shape[0]):
         i = rows_on[slot]
         c = 1
-        if not dirichlet[i]:
+        if has_pressure[i] and not dirichlet[i]:
             for k in range(indptr[i], indptr[i + 1]):
                 j = indices[k]
                 if not has_pressure[j] or dirichlet[j]:
@@ -95,14 +95,14 @@ def _row_counts(position, indptr, indices, has_pressure, dirichlet, index, re, p
 
 
 @nb.njit(parallel=True, cache=True)
-def _fill_rows(position, indptr, indices, has_pressure, dirichlet, index, re, diag_extra,
+def _fill_rows(position, indptr, indices, rows, has_pressure, dirichlet, index, re, diag_extra,
                dirichlet_diag, a_ptr, a_idx, a_val, period, volume):
-    rows_on = np.flatnonzero(has_pressure)  # balanced threads (see operators.py)
+    rows_on = np.flatnonzero(rows)  # balanced threads (see operators.py)
     for slot in nb.prange(rows_on.shape[0]):
         i = rows_on[slot]
         row = index[i]
         p = a_ptr[row]
-        if dirichlet[i]:
+        if dirichlet[i] or not has_pressure[i]:  # p = 0, or a spare row (assemble_ppe)
             a_idx[p] = row
             a_val[p] = dirichlet_diag
             continue
@@ -195,27 +195,32 @@ def _pin_groups(a_ptr, a_idx, ungrounded, number_density_rows):
 
 def assemble_ppe(position, indptr, indices, has_pressure, dirichlet, number_density, source,
                  *, re_lap, n0_lap, lam, dim, compressibility_diag=0.0, period=None,
-                 volume=None):
+                 volume=None, rows_mask=None):
     """Assemble the PPE as CSR over the pressure-carrying particles.
 
     Returns (A, b, rows, dirichlet) where ``rows`` are the particle indices of the matrix rows
     (in particle order) and ``dirichlet`` is the final Dirichlet mask (free surface plus one
     pin per otherwise singular group). Dirichlet rows are ``n0_lap * p_i = 0``.
+    ``rows_mask`` (a superset of ``has_pressure``; None = ``has_pressure``) adds spare rows:
+    particles outside ``has_pressure`` get the decoupled row ``n0_lap * p_i = 0`` and are seen
+    by no other row, so the system for the pressure-carrying particles is unchanged. The step
+    uses them to keep the matrix's size (and its AMG hierarchy) while walls become active.
     ``period``: periodic box lengths (m, 0 = open axis), see :mod:`snowmps.operators`;
     ``volume``: the particles' omega (module docstring), None = 1.
     """
     period = as_period(period)
     dirichlet = dirichlet & has_pressure
-    index, m = _compact_index(has_pressure)
-    rows = np.flatnonzero(has_pressure)
+    rows_mask = has_pressure if rows_mask is None else rows_mask | has_pressure
+    index, m = _compact_index(rows_mask)
+    rows = np.flatnonzero(rows_mask)
     for _attempt in range(2):
-        counts = _row_counts(position, indptr, indices, has_pressure, dirichlet, index, re_lap,
-                            period)
+        counts = _row_counts(position, indptr, indices, rows_mask, has_pressure, dirichlet,
+                             index, re_lap, period)
         a_ptr = np.zeros(m + 1, dtype=np.int64)
         np.cumsum(counts[:m], out=a_ptr[1:])
         a_idx = np.empty(a_ptr[-1], dtype=np.int32)
         a_val = np.empty(a_ptr[-1])
-        _fill_rows(position, indptr, indices, has_pressure, dirichlet, index, re_lap,
+        _fill_rows(position, indptr, indices, rows_mask, has_pressure, dirichlet, index, re_lap,
                    compressibility_diag, n0_lap, a_ptr, a_idx, a_val, period, volume)
         ungrounded = _ungrounded(a_ptr, a_idx, a_val)
         if not ungrounded.any():
@@ -226,7 +231,7 @@ def assemble_ppe(position, indptr, indices, has_pressure, dirichlet, number_dens
     b = -(lam * n0_lap / (2.0 * dim)) * source[rows]
     if volume is not None:
         b *= volume[rows]
-    b[dirichlet[rows]] = 0.0
+    b[dirichlet[rows] | ~has_pressure[rows]] = 0.0
     a = sp.csr_matrix((a_val, a_idx, a_ptr), shape=(m, m))
     a.has_sorted_indices = False
     return a, b, rows, dirichlet

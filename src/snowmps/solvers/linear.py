@@ -144,15 +144,22 @@ class PressureSolver:
         self.rtol = rtol
         self.maxiter = maxiter
         self.rebuild_factor = rebuild_factor
+        self._refresh_due = False
         self._hierarchy = None
         self._cycle = None  # amg-cg: the threaded cycle on the hierarchy
         self._fresh_iterations = None
         self.setups = 0
 
+    @property
+    def has_preconditioner(self) -> bool:
+        """An AMG hierarchy is kept for the next solve (never for jacobi-cg)."""
+        return self._hierarchy is not None
+
     def invalidate(self) -> None:
         """Forget the preconditioner (particles were reordered or removed)."""
         self._hierarchy = None
         self._cycle = None
+        self._refresh_due = False
 
     def solve(self, a, b, x0, preconditioner_matrix=None) -> tuple[np.ndarray, SolveInfo]:
         """Solve A x = b from x0. ``preconditioner_matrix``: a callable giving the SPD matrix
@@ -179,11 +186,17 @@ class PressureSolver:
             setup = time.perf_counter() - t0
             rebuilt = True
             self.setups += 1
+        elif self._refresh_due and preconditioner_matrix is not None:
+            t0 = time.perf_counter()
+            self._cycle.refresh_fine(preconditioner_matrix())
+            setup = time.perf_counter() - t0
         x, it, res, t_solve = self._pcg(a, b, x0)
         if rebuilt:
             self._fresh_iterations = max(it, 1)
         elif it > self.rebuild_factor * self._fresh_iterations + 2 or res > self.rtol:
             self.invalidate()  # stale: rebuild for the next step
+        # the particles moved on: smooth with the current matrix once CG starts to need more
+        self._refresh_due = self._cycle is not None and it > self._fresh_iterations + 1
         return x, SolveInfo(it, res, res <= self.rtol, setup, t_solve, rebuilt)
 
     def _pcg(self, a, b, x0):

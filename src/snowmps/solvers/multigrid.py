@@ -77,10 +77,13 @@ def _hybrid_sweep(ptr, idx, val, inv_diag, x, b, forward, blocks):
 
 
 def _csr(a) -> sp.csr_matrix:
-    a = sp.csr_matrix(a)
-    a.sum_duplicates()
-    return sp.csr_matrix((np.ascontiguousarray(a.data, dtype=np.float64),
-                          a.indices.astype(np.int32), a.indptr.astype(np.int64)), shape=a.shape)
+    """CSR with float64 values and int32 columns, without copies where it already is one. The
+    kernels need no sorted columns; pyamg's matrices and the PPE have no duplicate entries."""
+    a = a.tocsr() if sp.issparse(a) else sp.csr_matrix(a)
+    if a.data.dtype != np.float64 or a.indices.dtype != np.int32:
+        a = sp.csr_matrix((a.data.astype(np.float64), a.indices.astype(np.int32), a.indptr),
+                          shape=a.shape)
+    return a
 
 
 class _Level:
@@ -102,6 +105,15 @@ class ThreadedVCycle:
         coarse = _csr(levels[-1].A).toarray()
         self.coarse = scipy.linalg.pinvh(coarse)
         self.blocks = blocks
+
+    def refresh_fine(self, a) -> None:
+        """Smooth the finest level with ``a`` (same size and rows as the matrix the hierarchy
+        was built on, the current step's), keeping the coarse levels."""
+        if self.levels:
+            lv = self.levels[0]
+            if a.shape != lv.a.shape:
+                raise ValueError(f"fine matrix {a.shape} does not match {lv.a.shape}")
+            self.levels[0] = _Level(a, lv.p, lv.r)
 
     def _smooth(self, lv, x, b):
         a = lv.a
