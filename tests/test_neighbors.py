@@ -196,3 +196,24 @@ def test_near_list_single_pass_and_its_fallbacks_agree(rng):
                                    previous=previous)
         for name in ("indptr", "indices", "near_indptr", "near_indices"):
             assert np.array_equal(getattr(again, name), getattr(ref, name)), name
+
+
+def test_rows_fill_only_near_the_seeds(rng):
+    """With seeds (the snow) only rows within ``reach`` cells of a seed are filled, each as
+    in the full build; a far row stays empty."""
+    pos = rng.uniform(0, 1, size=(800, 3))
+    seed = np.zeros(800, dtype=np.bool_)
+    seed[np.argmin(np.linalg.norm(pos - 0.2, axis=1))] = True  # one particle near a corner
+    full = NeighborList.build(pos, radius=0.1, skin=0.02, near_radius=0.07)
+    part = NeighborList.build(pos, radius=0.1, skin=0.02, near_radius=0.07, seed=seed,
+                              reach=2)
+    d_seed = np.abs(pos - pos[seed][0]).max(axis=1)  # per-axis distance to the seed
+    filled = np.diff(part.indptr) > 0
+    assert filled[d_seed < 2 * 0.12].all()  # within two cells of 0.12 m: all filled...
+    assert not filled[d_seed > 3 * 0.12].any()  # ...beyond three: none
+    assert 0 < filled.sum() < 800
+    for i in np.flatnonzero(filled):
+        for a, b in (("indptr", "indices"), ("near_indptr", "near_indices")):
+            pa, ia = getattr(part, a), getattr(part, b)
+            pf, jf = getattr(full, a), getattr(full, b)
+            assert np.array_equal(ia[pa[i]:pa[i + 1]], jf[pf[i]:pf[i + 1]])

@@ -270,12 +270,44 @@ def build_neighbor_csr(position: np.ndarray, cutoff: float, row_mask: np.ndarray
     return build_neighbor_lists(position, cutoff, 0.0, row_mask, capacity, None, period, lo)[:2]
 
 
+@nb.njit(cache=True)
+def _cells_within_reach(cell, seed, shape, reach, period):
+    """Cells at most ``reach`` cells (per axis) from a cell holding a ``seed`` particle."""
+    n_cells = shape[0] * shape[1] * shape[2]
+    seeded = np.zeros(n_cells, dtype=np.bool_)
+    for i in range(cell.shape[0]):
+        if seed[i]:
+            seeded[cell[i]] = True
+    out = np.zeros(n_cells, dtype=np.bool_)
+    sy = shape[2]
+    sx = shape[1] * shape[2]
+    for c in range(n_cells):
+        if not seeded[c]:
+            continue
+        cx, cy, cz = c // sx, (c // sy) % shape[1], c % sy
+        for ox in range(cx - reach, cx + reach + 1):
+            ix = ox % shape[0] if _is_periodic(period, 0) else ox
+            if ix < 0 or ix >= shape[0]:
+                continue
+            for oy in range(cy - reach, cy + reach + 1):
+                iy = oy % shape[1] if _is_periodic(period, 1) else oy
+                if iy < 0 or iy >= shape[1]:
+                    continue
+                for oz in range(cz - reach, cz + reach + 1):
+                    iz = oz % shape[2] if _is_periodic(period, 2) else oz
+                    if 0 <= iz < shape[2]:
+                        out[(ix * shape[1] + iy) * shape[2] + iz] = True
+    return out
+
+
 def build_neighbor_lists(position, cutoff, near_cutoff, row_mask=None, capacity=None,
-                         near_capacity=None, period=None, lo=None):
+                         near_capacity=None, period=None, lo=None, seed=None, reach=0):
     """:func:`build_neighbor_csr` and, from the same pass, the near list of the pairs closer
     than ``near_cutoff`` (0: none), each row in the full list's order. Returns (indptr,
     indices, near_indptr, near_indices); capacities as in :func:`build_neighbor_csr`, the
-    single pass needing both."""
+    single pass needing both. With ``seed`` (a particle mask) only the rows of ``row_mask``
+    that are seeds or lie within ``reach`` cells (of size >= cutoff) of a seed are filled;
+    the others stay empty."""
     position = np.ascontiguousarray(position, dtype=np.float64)
     period, lo = _periodic_arrays(period, lo)
     n = position.shape[0]
@@ -284,6 +316,13 @@ def build_neighbor_lists(position, cutoff, near_cutoff, row_mask=None, capacity=
     origin, size, shape = cell_grid(position, cutoff, period, lo)
     cell = _cell_coordinates(position, origin, size, shape, period)
     cell_start, order = counting_sort(cell, int(np.prod(shape)))
+    if seed is not None:
+        row_mask = row_mask & (seed | _cells_within_reach(cell, seed, shape, reach, period)[cell])
+    # no room for rows that stay empty (capacities may give empty rows the largest count)
+    if capacity is not None and capacity.shape == (n,):
+        capacity = np.where(row_mask, capacity, 0)
+    if near_capacity is not None and near_capacity.shape == (n,):
+        near_capacity = np.where(row_mask, near_capacity, 0)
     cutoff2 = cutoff * cutoff
     near2 = near_cutoff * near_cutoff
     nothing = np.zeros(n, dtype=np.int64)
@@ -320,8 +359,13 @@ def build_neighbor_lists(position, cutoff, near_cutoff, row_mask=None, capacity=
 
 def _margin(counts: np.ndarray, least: int = 4, share: int = 8) -> np.ndarray:
     """Capacities for a single-pass fill from the previous build's row counts: each row gets
-    ``least`` or 1/``share`` more, whichever is more (near rows change relatively more)."""
-    return counts + np.maximum(least, counts // share)
+    ``least`` or 1/``share`` more, whichever is more (near rows change relatively more). A row
+    that was empty may be one that joins the filled region (``seed``): it gets the largest
+    previous count."""
+    out = counts + np.maximum(least, counts // share)
+    if len(counts):
+        out[counts == 0] = out.max()
+    return out
 
 
 def _offsets(counts: np.ndarray) -> np.ndarray:
@@ -368,11 +412,13 @@ class NeighborList:
     @classmethod
     def build(cls, position, radius, skin, row_mask=None, builds=0,
               previous: "NeighborList | None" = None, period=None,
-              lo=None, near_radius: float | None = None) -> "NeighborList":
+              lo=None, near_radius: float | None = None, seed=None,
+              reach: int = 0) -> "NeighborList":
         """Build the list; with ``previous`` (same particles, same order) its row counts plus
         a margin serve as capacities for a single-pass fill. ``period``/``lo``: the periodic
         box (see :func:`build_neighbor_csr`). ``near_radius`` (< radius): also keep the near
-        list of the pairs within near_radius + skin (module docstring)."""
+        list of the pairs within near_radius + skin (module docstring). ``seed``/``reach``:
+        fill only the rows near the seeds (:func:`build_neighbor_lists`)."""
         period, lo = _periodic_arrays(period, lo)
         cutoff = radius + skin
         near = near_radius is not None and near_radius < radius
@@ -383,7 +429,7 @@ class NeighborList:
                 near_capacity = _margin(np.diff(previous.near_indptr), 8, 4)
         indptr, indices, near_ptr, near_idx = build_neighbor_lists(
             position, cutoff, near_radius + skin if near else 0.0, row_mask, capacity,
-            near_capacity, period, lo)
+            near_capacity, period, lo, seed, reach)
         out = cls(indptr, indices, cutoff, skin, position.copy(), builds + 1, period, lo)
         if near:
             out.near_radius = float(near_radius)

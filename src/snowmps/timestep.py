@@ -88,11 +88,17 @@ class Workspace:
         m = self.model
         radius = m.neighbor_radius
         rows = state.kind != Kind.DUMMY_WALL
+        # Rows only near the snow: walls farther than two list radii from any moving or
+        # erodible particle are neither active nor spare rows (pressure_rows) and need no
+        # neighbours; on a chute or a DEM they are most of the particles.
+        seed = None
+        if m.active_walls_only:
+            seed = (state.kind == Kind.MOVING) | (state.kind == Kind.ERODIBLE)
         self.neighbors = NeighborList.build(position, radius, m.skin * m.spacing, rows,
                                             self.builds,
                                             previous=self.neighbors if same_order else None,
                                             period=self.period, lo=self.lo,
-                                            near_radius=m.re_density)
+                                            near_radius=m.re_density, seed=seed, reach=2)
         self.builds += 1
 
     def prepare(self, state: ParticleState) -> None:
