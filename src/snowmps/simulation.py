@@ -150,8 +150,8 @@ class Simulation:
         if nb is not None and nb.reference_position.shape == self.state.position.shape:
             snow = avalanche_snow(self.state)
             # snow neighbours within r_e: the count output of the number density (Eq. 7)
-            _, count = number_density(self.state.position, nb.indptr, nb.indices, snow,
-                                      snow, self.model.re_density, self.work.period)
+            _, count = number_density(self.state.position, *nb.within(self.model.re_density),
+                                      snow, snow, self.model.re_density, self.work.period)
             body = count >= max(1, self.model.lattice_density.count // 4)
         value = front_position(self.state, self.case.flow_direction, self.case.front_origin,
                                body)
