@@ -94,15 +94,58 @@ def test_list_radius_covers_every_kernel_radius():
 
 def test_fine_level_refresh(ppe):
     """Refreshing the finest level with the matrix the hierarchy was built on changes no bit;
-    a matrix of another size is refused."""
+    with another matrix of the same size (here the diagonal raised by 10 %) the cycle
+    smooths with it, keeps the coarse levels, and stays symmetric positive definite; a matrix
+    of another size is refused."""
     a, _ = ppe
-    cycle = ThreadedVCycle(_deterministic_hierarchy(a))
-    u = np.random.default_rng(3).normal(size=a.shape[0])
+    ml = _deterministic_hierarchy(a)
+    cycle = ThreadedVCycle(ml)
+    rng = np.random.default_rng(3)
+    u, v = rng.normal(size=(2, a.shape[0]))
     before = cycle(u)
     cycle.refresh_fine(a.copy())
     assert np.array_equal(cycle(u), before)
+    changed = (a + 0.1 * sp.diags(a.diagonal())).tocsr()
+    cycle.refresh_fine(changed)
+    after = cycle(u)
+    assert not np.allclose(after, before)
+    fresh = ThreadedVCycle(_deterministic_hierarchy(changed))  # another hierarchy entirely
+    assert not np.array_equal(after, fresh(u))
+    assert abs(u @ cycle(v) - v @ cycle(u)) < 1e-10 * abs(u @ cycle(v))
+    assert all(x @ cycle(x) > 0 for x in rng.normal(size=(10, a.shape[0])))
     with pytest.raises(ValueError, match="does not match"):
         cycle.refresh_fine(a[:-1, :-1])
+
+
+def test_spare_rows_in_a_step_give_the_plain_pressures():
+    """One step with spare rows and the kept hierarchy against the same step (a copy of the
+    state and workspace) without spare rows and with a fresh hierarchy: the same pressures to
+    the solver tolerance; the spare rows' particles have p = 0 and are not free surface."""
+    import copy
+
+    from snowmps.cases.tanks import dam_break
+    from snowmps.state import Kind
+    from snowmps.timestep import Workspace, step
+
+    case = dam_break(dim=2, spacing=0.01, solver_rtol=1e-12)
+    m, s = case.model, case.state
+    w = Workspace(m)
+    for _ in range(30):
+        step(s, m, w, 1e-3)
+    plain_state, plain_work = s.copy(), copy.deepcopy(w)
+    plain_work.pressure_rows = lambda has_pressure, inner: has_pressure
+    plain_work.solver.invalidate()
+    info = step(s, m, w, 1e-3)
+    plain = step(plain_state, m, plain_work, 1e-3)
+    assert not info.solve.rebuilt and plain.solve.rebuilt
+    assert info.solve.converged and plain.solve.converged
+    spare = w._ppe_rows & (s.kind == Kind.INNER_WALL) & (plain_state.pressure == 0)
+    spare &= ~plain_state.free_surface
+    assert spare.any()
+    assert len(w.solver._hierarchy.levels[0].A.indptr) > (plain_state.pressure != 0).sum()
+    np.testing.assert_allclose(s.pressure, plain_state.pressure, rtol=1e-9,
+                               atol=1e-10 * abs(plain_state.pressure).max())
+    assert np.all(s.pressure[spare] == 0) and not s.free_surface[spare].any()
 
 
 def test_rows_stay_while_the_hierarchy_is_kept():

@@ -234,7 +234,9 @@ def step(state: ParticleState, model: MPSModel, work: Workspace, dt: float) -> S
     if model.preconditioner_radius < model.radius_laplacian:
         sparse = partial(_preconditioner_matrix, model, dt, r_star, nb, has_pressure,
                          dirichlet, n_star, source, period, volume, ppe_rows)
-    p_rows, info = work.solver.solve(a, b, state.pressure[rows], sparse)
+    # warm start from the previous pressure; a spare row starts (and ends) at 0
+    p_rows, info = work.solver.solve(a, b, np.where(has_pressure[rows], state.pressure[rows], 0.0),
+                                     sparse)
     seconds["setup"] += info.setup_seconds
     seconds["solve"] += info.solve_seconds
     clock = time.perf_counter()

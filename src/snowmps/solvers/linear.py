@@ -186,9 +186,10 @@ class PressureSolver:
             setup = time.perf_counter() - t0
             rebuilt = True
             self.setups += 1
-        elif self._refresh_due and preconditioner_matrix is not None:
+        elif self._refresh_due:
             t0 = time.perf_counter()
-            self._cycle.refresh_fine(preconditioner_matrix())
+            self._cycle.refresh_fine(a if preconditioner_matrix is None
+                                     else preconditioner_matrix())
             setup = time.perf_counter() - t0
         x, it, res, t_solve = self._pcg(a, b, x0)
         if rebuilt:
@@ -196,7 +197,8 @@ class PressureSolver:
         elif it > self.rebuild_factor * self._fresh_iterations + 2 or res > self.rtol:
             self.invalidate()  # stale: rebuild for the next step
         # the particles moved on: smooth with the current matrix once CG starts to need more
-        self._refresh_due = self._cycle is not None and it > self._fresh_iterations + 1
+        self._refresh_due = (self._cycle is not None and bool(self._cycle.levels)
+                             and it > self._fresh_iterations + 1)
         return x, SolveInfo(it, res, res <= self.rtol, setup, t_solve, rebuilt)
 
     def _pcg(self, a, b, x0):
