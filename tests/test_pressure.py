@@ -13,14 +13,22 @@ from snowmps.solvers.linear import PressureSolver
 from snowmps.state import Kind
 
 
-def _system(case, source_value=-1e5):
+def _inputs(case, source_value=-1e5):
+    """Neighbours, number density, free surface and a uniform source for a case's PPE."""
     m, s = case.model, case.state
     ip, ix = build_neighbor_csr(s.position, m.re_laplacian, s.kind != Kind.DUMMY_WALL)
     has_p = s.kind != Kind.DUMMY_WALL
     nd, cnt = number_density(s.position, ip, ix, has_p, np.ones(s.size, bool), m.re_density)
-    ld, ll = m.lattice_density, m.lattice_laplacian
+    ld = m.lattice_density
     surf = detect_free_surface(nd, cnt, has_p, ld.n0, ld.count, 0.97, 0.85)
     src = np.where(has_p, source_value, 0.0)
+    return ip, ix, has_p, nd, surf, src
+
+
+def _system(case, source_value=-1e5):
+    m, s = case.model, case.state
+    ip, ix, has_p, nd, surf, src = _inputs(case, source_value)
+    ll = m.lattice_laplacian
     return assemble_ppe(s.position, ip, ix, has_p, surf, nd, src, re_lap=m.re_laplacian,
                         n0_lap=ll.n0, lam=ll.lam, dim=m.dim), surf
 
@@ -76,12 +84,8 @@ def test_spare_rows_leave_the_pressure_carrying_system_unchanged():
     the solution on the pressure-carrying particles is the one without them."""
     case = hydrostatic(dim=2, spacing=0.05)
     m, s = case.model, case.state
-    ip, ix = build_neighbor_csr(s.position, m.re_laplacian, s.kind != Kind.DUMMY_WALL)
-    has_p = s.kind != Kind.DUMMY_WALL
-    nd, cnt = number_density(s.position, ip, ix, has_p, np.ones(s.size, bool), m.re_density)
-    ld, ll = m.lattice_density, m.lattice_laplacian
-    surf = detect_free_surface(nd, cnt, has_p, ld.n0, ld.count, 0.97, 0.85)
-    src = np.where(has_p, -1e5, 0.0)
+    ip, ix, has_p, nd, surf, src = _inputs(case)
+    ll = m.lattice_laplacian
     inner = np.flatnonzero(s.kind == Kind.INNER_WALL)
     active = has_p.copy()
     active[inner[::3]] = False  # a third of the inner walls out of the system...
