@@ -16,7 +16,7 @@ import argparse
 import numpy as np
 
 from snowmps.cases.tanks import hydrostatic
-from snowmps.diagnostics import kinetic_energy
+from snowmps.diagnostics import kinetic_energy, max_speed
 from snowmps.simulation import Simulation, SimulationError
 from snowmps.state import Kind
 from with_options import parse_options  # validation/ is the script's folder
@@ -39,7 +39,7 @@ def main() -> None:
         fluid = st.kind == Kind.MOVING
         rows.append((sim.time, (st.position[fluid, 2].max() - z0) / l0,
                      kinetic_energy(st, sim.model.particle_mass),
-                     float(np.abs(st.velocity[fluid]).max())))
+                     max_speed(st)))
 
     try:
         Simulation(case, None, progress=False, callbacks=[record]).run()

@@ -212,6 +212,7 @@ def refine_wall_face(state, spacing: float, dim: int, period_lo=None, period_len
     """
     from scipy.spatial import cKDTree
 
+    from .operators import wrap_positions
     from .state import PER_PARTICLE_SCALARS, ParticleState
 
     l0 = spacing
@@ -226,17 +227,14 @@ def refine_wall_face(state, spacing: float, dim: int, period_lo=None, period_len
     periodic = length > 0
     safe = np.where(periodic, length, 1.0)
     pts = state.position
-    # periodic axes are searched in a periodic box, open axes in a box far wider than the
-    # particles' span (no wrap; cKDTree wants coordinates in [0, box))
-    span_lo = np.where(periodic, lo, pts.min(axis=0) - 4 * l0)
-    box = np.where(periodic, length, np.ptp(pts, axis=0) + 16 * l0)
 
-    def shift(p):
-        q = p - span_lo
-        return np.where(periodic, np.mod(q, safe), q)
+    def shift(p):  # into [0, L) on periodic axes, as cKDTree's box wants; open axes as they are
+        q = np.ascontiguousarray(p - np.where(periodic, lo, 0.0))
+        wrap_positions(q, np.zeros(3), length)
+        return q
 
-    def tree(p):
-        return cKDTree(shift(p), boxsize=box)
+    def tree(p):  # boxsize 0: that axis does not wrap
+        return cKDTree(shift(p), boxsize=length)
 
     fp = pts[face]
     pairs = tree(fp).query_pairs(1.5 * l0, output_type="ndarray")
@@ -246,7 +244,7 @@ def refine_wall_face(state, spacing: float, dim: int, period_lo=None, period_len
     use = (r > 0.75 * l0) & (r < (1.5 if dim == 3 else 1.2) * l0)
     pairs, d = pairs[use], d[use]
     cand = fp[pairs[:, 0]] + 0.5 * d
-    cand = np.where(periodic, lo + np.mod(cand - lo, safe), cand)
+    wrap_positions(cand, lo, length)  # (np.mod can give lo + L for a hair below lo)
     on_face = np.isfinite(tree(pts[deeper]).query(shift(cand),
                                                   distance_upper_bound=1.3 * l0)[0])
     free = ~np.isfinite(tree(pts).query(shift(cand), distance_upper_bound=0.25 * l0)[0])

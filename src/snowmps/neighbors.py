@@ -318,18 +318,16 @@ def build_neighbor_lists(position, cutoff, near_cutoff, row_mask=None, capacity=
     cell_start, order = counting_sort(cell, int(np.prod(shape)))
     if seed is not None:
         row_mask = row_mask & (seed | _cells_within_reach(cell, seed, shape, reach, period)[cell])
-    # no room for rows that stay empty (capacities may give empty rows the largest count)
-    if capacity is not None and capacity.shape == (n,):
-        capacity = np.where(row_mask, capacity, 0)
-    if near_capacity is not None and near_capacity.shape == (n,):
-        near_capacity = np.where(row_mask, near_capacity, 0)
     cutoff2 = cutoff * cutoff
     near2 = near_cutoff * near_cutoff
     nothing = np.zeros(n, dtype=np.int64)
     if near_cutoff <= 0.0:
         near_capacity = nothing
-    if (capacity is not None and capacity.shape == (n,) and near_capacity is not None
-            and near_capacity.shape == (n,)):
+    single_pass = all(c is not None and c.shape == (n,) for c in (capacity, near_capacity))
+    if single_pass:
+        # no room for rows that stay empty (capacities may give empty rows the largest count)
+        capacity = np.where(row_mask, capacity, 0)
+        near_capacity = np.where(row_mask, near_capacity, 0)
         start, near_start = _offsets(capacity), _offsets(near_capacity)
         buffer = np.empty(start[-1], dtype=np.int32)
         near_buffer = np.empty(near_start[-1], dtype=np.int32)

@@ -14,7 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..plots.run import _plt, _save
+from ..plots.run import _plt
+from ..validate.common import save_figure
 from .aggregate import FIELDS, OUTPUTS, read_raster
 
 # unit suffixes of scenario field names, longest first (scenario/schema.py's convention)
@@ -77,7 +78,7 @@ def exceedance_maps(out: Path, rasters: list[dict]) -> list[Path]:
                          label="probability of exceedance (-)")
         path = out / "figures" / f"exceedance_{field}.png"
         path.parent.mkdir(parents=True, exist_ok=True)
-        _save(fig, path)
+        save_figure(fig, path)
         plt.close(fig)
         figs.append(path)
     return figs
@@ -123,7 +124,7 @@ def sensitivity(out: Path, params: list[str], head: list[str], rows: list[dict])
     axes[0, 0].legend(fontsize=8)
     path = out / "figures" / "sensitivity.png"
     path.parent.mkdir(parents=True, exist_ok=True)
-    _save(fig, path)
+    save_figure(fig, path)
     plt.close(fig)
     return path
 

@@ -10,7 +10,8 @@ import numpy as np
 
 from ..output.timeseries import read_timeseries
 from ..validate.common import write_table
-from .run import _plt, _save
+from ..validate.common import save_figure
+from .run import _plt
 
 
 def labels(runs: list[Path]) -> list[str]:
@@ -37,7 +38,7 @@ def compare(runs: list[Path], out: Path) -> Path:
     ax.set_title("avalanche front (dotted: each run's runout)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=9)
-    _save(fig, out / "compare_propagation.png")
+    save_figure(fig, out / "compare_propagation.png")
     plt.close(fig)
     write_table(out / "compare_propagation.csv", ["run", "time_s", "front_m"], rows)
     return out / "compare_propagation.png"

@@ -15,7 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .run import _plt, _save, read_frame, snapshot_index
+from ..validate.common import save_figure
+from .run import _plt, read_frame, snapshot_index
 from ..output.atomic import read_json
 
 
@@ -87,7 +88,7 @@ def deposit_map(run: Path, out: Path | None = None, times=()) -> Path | None:
         ax.set_ylabel("y (m)")
     out = Path(out or run / "figures")
     out.mkdir(parents=True, exist_ok=True)
-    _save(fig, out / "deposit.png")
+    save_figure(fig, out / "deposit.png")
     plt.close(fig)
     return out / "deposit.png"
 

@@ -18,7 +18,6 @@ from ..output.timeseries import read_timeseries
 from ..validate.common import save_figure, write_table
 
 
-_save = save_figure  # the name the plot modules (and ensemble/plots.py) import
 
 
 def _plt():
@@ -45,7 +44,7 @@ def propagation(run: Path, out: Path | None = None) -> Path:
     ax.set_ylabel("propagation distance of the front (m)")
     ax.set_title(f"{run.name}: avalanche front")
     ax.grid(alpha=0.3)
-    _save(fig, out / "propagation.png")
+    save_figure(fig, out / "propagation.png")
     plt.close(fig)
     return out / "propagation.png"
 
@@ -122,7 +121,7 @@ def snapshots(run: Path, times=(1.0, 2.0, 3.0, 4.0), out: Path | None = None) ->
             row_axes[1].set_title(f"t = {t:.2f} s, plan view (x-y)")
         rows.append([f"{t:.6g}", int(snow.sum()), f"{p[snow, 0].max() if snow.any() else np.nan:.6g}"])
     fig.colorbar(sc, ax=axes.ravel().tolist(), label="speed (m/s)", shrink=0.8)
-    _save(fig, out / "snapshots.png")
+    save_figure(fig, out / "snapshots.png")
     plt.close(fig)
     write_table(out / "snapshots.csv", ["time_s", "snow_particles", "max_x_m"], rows)
     return out / "snapshots.png"
@@ -154,7 +153,7 @@ def forces(run: Path, out: Path | None = None) -> Path | None:
     a2.set_xlabel("time (s)")
     a2.set_ylabel("peak pressure on the obstacle (Pa)")
     a2.legend(fontsize=8)
-    _save(fig, out / "obstacle_forces.png")
+    save_figure(fig, out / "obstacle_forces.png")
     plt.close(fig)
     _obstacle_table(Path(run), out)
     return out / "obstacle_forces.png"

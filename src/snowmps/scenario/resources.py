@@ -85,7 +85,7 @@ def _release_volume(sc: Scenario, base_dir: Path | None) -> float:
 
 
 def _obstacle_volume(o, k: int, sc: Scenario, base_dir: Path | None, layers: int,
-                     dem=None) -> float:
+                     dem) -> float:
     """Solid volume (m^3; m^2 in 2D) of an obstacle, an upper bound for its particles: a
     mesh's whole volume (its deep interior is in fact left out), a wall's trapezoid with
     its foundation (``layers`` l0 deep)."""

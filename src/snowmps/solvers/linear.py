@@ -2,9 +2,10 @@
 
 ``amg-cg``
     scipy's CG preconditioned by one V-cycle of a pyamg smoothed-aggregation hierarchy
-    (Vanek, Mandel & Brezina 1996), the cycle and the products A x run on all threads
-    (:mod:`snowmps.solvers.multigrid`, hybrid symmetric Gauss-Seidel smoothing). Building the hierarchy costs several solves, so it is
-    kept while the matrix keeps its size and the iteration count stays below
+    (Vanek, Mandel & Brezina 1996); the cycle and the products A x run on all threads
+    (:mod:`snowmps.solvers.multigrid`, hybrid symmetric Gauss-Seidel smoothing). Building the
+    hierarchy costs several solves, so it is kept while the matrix keeps its size and the
+    iteration count stays below
     ``rebuild_factor`` times the count right after the last build; any SPD preconditioner keeps
     CG exact, a stale one only converges more slowly. The hierarchy may be built on another,
     spectrally equivalent matrix (``solve(..., preconditioner_matrix=...)``): the step passes
@@ -211,12 +212,13 @@ class PressureSolver:
         def _count(_xk):
             count[0] += 1
 
+        product = partial(_product, a)
         if self.method == "pyamg-cg":
             op, m = a, self._hierarchy.aspreconditioner(cycle="V")
         else:
-            op = spla.LinearOperator(a.shape, matvec=partial(_product, a), dtype=np.float64)
+            op = spla.LinearOperator(a.shape, matvec=product, dtype=np.float64)
             m = spla.LinearOperator(a.shape, matvec=self._cycle, dtype=np.float64)
         x, _info = spla.cg(op, b, x0=x0, rtol=self.rtol, atol=0.0, maxiter=self.maxiter, M=m,
                            callback=_count)
-        res = float(np.linalg.norm(b - a @ x)) / bnorm
+        res = float(np.linalg.norm(b - product(x))) / bnorm  # the same bits as a @ x
         return x, count[0], res, time.perf_counter() - t0

@@ -94,17 +94,16 @@ class _Level:
         d = self.a.diagonal()
         self.inv_diag = np.where(d != 0.0, 1.0 / np.where(d != 0.0, d, 1.0), 0.0)
         self.res = np.zeros(self.a.shape[0])
+        self.blocks = min(BLOCKS, max(self.a.shape[0] // 64, 1))  # no block is empty
 
 
 class ThreadedVCycle:
     """Applies one V-cycle of a pyamg ``MultilevelSolver``'s hierarchy as M^-1 r."""
 
-    def __init__(self, ml, blocks: int = BLOCKS):
+    def __init__(self, ml):
         levels = ml.levels
         self.levels = [_Level(lv.A, lv.P, lv.R) for lv in levels[:-1]]
-        coarse = _csr(levels[-1].A).toarray()
-        self.coarse = scipy.linalg.pinvh(coarse)
-        self.blocks = blocks
+        self.coarse = scipy.linalg.pinvh(_csr(levels[-1].A).toarray())
 
     def refresh_fine(self, a) -> None:
         """Smooth the finest level with ``a`` (same size and rows as the matrix the hierarchy
@@ -118,8 +117,7 @@ class ThreadedVCycle:
     def _smooth(self, lv, x, b):
         a = lv.a
         for forward in (True, False):  # symmetric sweep
-            _hybrid_sweep(a.indptr, a.indices, a.data, lv.inv_diag, x, b, forward,
-                          min(self.blocks, max(a.shape[0] // 64, 1)))
+            _hybrid_sweep(a.indptr, a.indices, a.data, lv.inv_diag, x, b, forward, lv.blocks)
 
     def _cycle(self, k, b):
         if k == len(self.levels):
