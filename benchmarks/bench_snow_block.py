@@ -27,7 +27,8 @@ def spacing_for(target: int) -> float:
     return sp
 
 
-def measure(target, steps, warmup, advance_to, scheme, viscous_solver="amg-cg"):
+def measure(target, steps, warmup, advance_to, scheme, viscous_solver="amg-cg",
+            viscous_form="pairwise"):
     import numpy as np
 
     from snowmps.cases.slope import snow_block
@@ -36,7 +37,8 @@ def measure(target, steps, warmup, advance_to, scheme, viscous_solver="amg-cg"):
     from snowmps.timestep import STAGES, Workspace, step
 
     sp = spacing_for(target)
-    case = snow_block(spacing=sp, viscous_scheme=scheme, viscous_solver=viscous_solver)
+    case = snow_block(spacing=sp, viscous_scheme=scheme, viscous_solver=viscous_solver,
+                      viscous_form=viscous_form)
     m, s = case.model, case.state
     work = Workspace(m)
 
@@ -67,7 +69,7 @@ def measure(target, steps, warmup, advance_to, scheme, viscous_solver="amg-cg"):
                 totals[key] += v
     n = s.size
     return dict(particles=n, counts=s.counts(), spacing_m=sp, steps=steps, scheme=scheme,
-                viscous_solver=viscous_solver, viscous_setups=work.viscous_solver.setups,
+                viscous_solver=viscous_solver, viscous_form=viscous_form, viscous_setups=work.viscous_solver.setups,
                 implicit_steps=implicit, particle_steps_per_second=n * steps / t_all,
                 seconds_per_step=t_all / steps,
                 stage_seconds_per_step={k: v / steps for k, v in totals.items()},
@@ -88,12 +90,15 @@ def main() -> None:
     p.add_argument("--scheme", default="auto", choices=("auto", "implicit", "explicit"),
                    help="viscous scheme (explicit is limited by the viscous time step)")
     p.add_argument("--viscous-solver", default="jacobi-cg", choices=("amg-cg", "pyamg-cg", "jacobi-cg"))
+    p.add_argument("--viscous-form", default="pairwise", choices=("pairwise", "stress"),
+                   help="discretisation of the viscous term (physics/stress.py)")
     args = p.parse_args()
     r = measure(args.particles, args.steps, args.warmup, args.advance_to, args.scheme,
-                args.viscous_solver)
+                args.viscous_solver, args.viscous_form)
     stages = ", ".join(f"{k} {v * 1e3:.0f}" for k, v in r["stage_seconds_per_step"].items())
     print(f"{r['particles']} particles (l0 = {r['spacing_m'] * 1e3:.2f} mm, "
-          f"{r['counts']['moving']} snow), scheme {r['scheme']}, {r['viscous_solver']} "
+          f"{r['counts']['moving']} snow), scheme {r['scheme']}, {r['viscous_form']} form, "
+          f"{r['viscous_solver']} "
           f"({r['implicit_steps']}/{r['steps']} steps implicit): "
           f"{r['particle_steps_per_second']:,.0f} particle-steps/s, "
           f"{r['seconds_per_step'] * 1e3:.0f} ms/step")

@@ -28,14 +28,23 @@ def test_coulomb_slope_standard(tmp_path):
 
 
 def test_bingham_poiseuille_standard_resolution(tmp_path):
-    # H = 10 l0, 1 s (steady after ~0.3 s). Measured: L2 4.1 %; the plug half-width, from
-    # the shear-rate profile, 2.3 l0 too narrow (the criterion of 1.5 l0 is not met: the plug
-    # edge is smeared over ~r_e, docs/validation.md). Bounds guard against regressions.
+    # H = 10 l0, 1 s (steady after ~0.3 s), the yield stress as a particle stress (the
+    # validation's standard). Measured at 1.5 s: L2 3.0 %, plug half-width 0.46 l0 narrow.
     r = bingham_poiseuille.run(2, tmp_path, end_time=1.0, refine=False, progress=False)
     e = r.errors
+    assert r.extra["viscous_form"] == "stress"
     assert e["velocity_l2_rel_error"] < 0.05
-    assert e["plug_half_width_error_l0"] < 3.0
-    assert 0.3 * e["plug_half_width_exact_m"] < e["plug_half_width_m"]
+    assert e["plug_half_width_error_l0"] < 1.0
+    assert r.passed
+
+
+def test_pairwise_yield_viscosity_smears_the_plug_edge(tmp_path):
+    # The same channel with all of eta' on the pairs: the shear runs ~2.3 l0 into the plug
+    # (docs/validation.md); the particle stress is what makes the plug edge sharp.
+    r = bingham_poiseuille.run(2, tmp_path, end_time=0.6, refine=False, progress=False,
+                               viscous_form="pairwise")
+    assert r.extra["viscous_form"] == "pairwise"
+    assert r.errors["plug_half_width_error_l0"] > 1.8
 
 
 def test_bingham_analytic_profile():

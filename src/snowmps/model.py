@@ -14,7 +14,7 @@ from .operators import LatticeConstants, lattice_constants
 from .physics.pressure import GRADIENTS, SOURCE_TERMS
 from .physics.erosion import ErosionDeposition
 from .physics.rheology import Rheology
-from .physics.viscosity import PAIR_MEANS, VISCOUS_SCHEMES, explicit_limit
+from .physics.viscosity import PAIR_MEANS, VISCOUS_FORMS, VISCOUS_SCHEMES, explicit_limit
 from .solvers.linear import SOLVERS
 
 
@@ -29,8 +29,14 @@ class MPSModel:
     # explicit, implicit, or auto: explicit while dt <= D l0^2 / nu'_max, else implicit
     viscous_scheme: str = "auto"
     viscosity_mean: str = "midpoint"  # pair viscosity eta_ij (physics/viscosity.py)
+    # "pairwise": all of eta' on the pairs (physics/viscosity.py); "stress": the pairs carry
+    # the plastic viscosity eta, the rest of eta' is a particle stress (physics/stress.py)
+    viscous_form: str = "pairwise"
     # mirrored no-slip walls (Morris et al. 1997): cap of beta = 1 + d_wall / d_fluid; 1 = off
     wall_mirror_beta_max: float = 6.0
+    # the viscous term of particles near a mirrored wall divided by the share of a wall-normal
+    # profile's curvature the mirror lets Eq. 5 see (physics/walls.curvature_weight)
+    wall_curvature: bool = False
     viscous_solver: str = "jacobi-cg"  # measured faster than amg-cg (docs/performance.md)
     viscous_rtol: float = 1e-8
     gravity: tuple = (0.0, 0.0, -9.81)  # m/s^2
@@ -97,6 +103,12 @@ class MPSModel:
         if self.viscous_scheme not in VISCOUS_SCHEMES:
             raise ValueError(f"viscous_scheme must be one of {VISCOUS_SCHEMES}, "
                              f"got {self.viscous_scheme!r}")
+        if self.viscous_form not in VISCOUS_FORMS:
+            raise ValueError(f"viscous_form must be one of {VISCOUS_FORMS}, "
+                             f"got {self.viscous_form!r}")
+        if self.wall_curvature not in (True, False):
+            raise ValueError(f"wall_curvature must be true or false, got {self.wall_curvature!r}")
+        object.__setattr__(self, "wall_curvature", bool(self.wall_curvature))
         if self.wall_refinement not in (1, 2):
             raise ValueError("wall_refinement must be 1 (plain walls, Fig. 2) or 2 (face layer "
                              f"at l0/2 against leakage, Fig. 3), got {self.wall_refinement!r}")

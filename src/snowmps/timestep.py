@@ -45,11 +45,13 @@ from .physics.collision import collide
 from .physics.erosion import apply_transitions, transitions
 from .physics.pressure import (assemble_ppe, dynamic_stabilisation, pressure_gradient,
                                source_term)
+from .physics.stress import (gradient_matrices, near_free_surface, shear_rate_of,
+                             stress_operator, velocity_gradient)
 from .physics.surface import detect_free_surface
 from .physics.rheology import shear_rate
 from .physics.viscosity import (advance_positions, assemble_viscous, explicit_limit,
                                 predict_velocity)
-from .physics.walls import wall_gap
+from .physics.walls import curvature_weight, wall_gap
 from .solvers.linear import PressureSolver, SolveInfo
 from .state import Kind, ParticleState
 
@@ -181,6 +183,7 @@ def step(state: ParticleState, model: MPSModel, work: Workspace, dt: float) -> S
     gap = wall_gap(state.position, nb.indptr, nb.indices, moving, state.wall_depth, period)
     gdot, eta = effective_viscosity(state, model, nb, moving, gap, period, volume)
     state.shear_rate, state.viscosity = gdot, eta
+    weight = wall_weight(state, model, nb, moving, gap, period)
     lap("rheology")
     viscous = None
     implicit = _use_implicit(model, dt, eta, moving)
@@ -188,12 +191,21 @@ def step(state: ParticleState, model: MPSModel, work: Workspace, dt: float) -> S
         u_star = state.velocity.copy()
         u_star[moving] += dt * model.gravity_vector
     else:
+        stress = model.viscous_form == "stress" and not model.rheology.is_newtonian
+        pair_eta = np.where(moving, model.dynamic_viscosity, 0.0) if stress else eta
         u_star = predict_velocity(state.position, state.velocity, nb.indptr, nb.indices, moving,
-                                  eta, model.density, model.gravity_vector, dt,
+                                  pair_eta, model.density, model.gravity_vector, dt,
                                   model.re_laplacian, ll.n0, ll.lam, d,
-                                  model.viscosity_mean == "midpoint", gdot, state.pressure,
-                                  model.law_parameters, state.wall_depth, gap,
-                                  model.wall_mirror_beta_max, period, volume)
+                                  model.viscosity_mean == "midpoint" and not stress, gdot,
+                                  state.pressure, model.law_parameters, state.wall_depth, gap,
+                                  model.wall_mirror_beta_max, period, volume, weight)
+        if stress:  # the particle-stress part of eta' (physics/stress.py)
+            k, k0, c = yield_operator(state, model, work, nb, moving, eta, gap, volume)
+            rows = np.flatnonzero(moving)
+            force = k @ state.velocity[rows] + k0 - c
+            if weight is not None:
+                force /= weight[rows, None]
+            u_star[rows] -= dt * force
     r_star = advance_positions(state.position, u_star, moving, dt)
     if periodic:
         wrap_positions(r_star, work.lo, period, moving)
@@ -270,7 +282,7 @@ def step(state: ParticleState, model: MPSModel, work: Workspace, dt: float) -> S
             eta[~moving] = 0.0
             state.viscosity = eta
         u_new, viscous = implicit_viscous_velocity(state, model, work, nb, moving, eta, gap, dt,
-                                                   volume)
+                                                   volume, weight)
         # the viscous change of velocity also moves the particles: r = r^m + u^(m+1) dt
         state.position = advance_positions(state.position, u_new - state.velocity, moving, dt)
         if periodic:
@@ -373,20 +385,23 @@ def _use_implicit(model: MPSModel, dt: float, eta: np.ndarray, moving: np.ndarra
     return dt > explicit_limit(eta_max, model.density, model.spacing, model.diffusion_number)
 
 
-def implicit_viscous_velocity(state, model, work, nb, moving, eta, gap, dt, volume=None):
+def wall_weight(state, model, nb, moving, gap, period):
+    """The row weights s_i of ``MPSModel.wall_curvature`` (physics/walls.curvature_weight), or
+    None when it is off."""
+    if not model.wall_curvature:
+        return None
+    ll = model.lattice_laplacian
+    return curvature_weight(state.position, nb.indptr, nb.indices, moving, state.wall_depth, gap,
+                            model.wall_mirror_beta_max, model.re_laplacian, ll.n0, ll.lam,
+                            model.dim, period)
+
+
+def implicit_viscous_velocity(state, model, work, nb, moving, eta, gap, dt, volume=None,
+                              weight=None):
     """Backward-Euler viscous step on the projected velocity (no body force: gravity went in
     before the projection): one SPD system, solved for each velocity component with the
     current velocity as the first guess. Returns (u, SolveInfo summed over components)."""
-    ll = model.lattice_laplacian
-    a, rhs, rows = assemble_viscous(state.position, state.velocity, nb.indptr, nb.indices,
-                                    moving, eta, rho=model.density,
-                                    gravity=np.zeros(3), dt=dt,
-                                    re_lap=model.re_laplacian, n0_lap=ll.n0, lam=ll.lam,
-                                    dim=model.dim, pair_mean=model.viscosity_mean,
-                                    shear_rate=state.shear_rate, pressure=state.pressure,
-                                    law=model.law_parameters, wall_depth=state.wall_depth, gap=gap,
-                                    beta_max=model.wall_mirror_beta_max, period=work.period,
-                                    volume=volume)
+    a, rhs, rows = viscous_system(state, model, work, nb, moving, eta, gap, dt, volume, weight)
     u_star = state.velocity.copy()
     total = SolveInfo(0, 0.0, True, 0.0, 0.0, False)
     components = (0, 2) if model.dim == 2 else (0, 1, 2)
@@ -398,3 +413,49 @@ def implicit_viscous_velocity(state, model, work, nb, moving, eta, gap, dt, volu
                           total.setup_seconds + info.setup_seconds,
                           total.solve_seconds + info.solve_seconds, total.rebuilt or info.rebuilt)
     return u_star, total
+
+
+def viscous_system(state, model, work, nb, moving, eta, gap, dt, volume=None, weight=None):
+    """(A, rhs, rows) of the backward-Euler viscous step (physics/viscosity.assemble_viscous),
+    with ``viscous_form = "stress"`` the pairwise term for the plastic viscosity only plus dt K
+    of physics/stress.py for the rest of eta'. ``weight``: the rows' s_i (wall_weight); the
+    whole viscous term of row i is divided by s_i, so that A stays symmetric."""
+    ll = model.lattice_laplacian
+    stress = model.viscous_form == "stress" and not model.rheology.is_newtonian
+    pair_eta = np.where(moving, model.dynamic_viscosity, 0.0) if stress else eta
+    a, rhs, rows = assemble_viscous(state.position, state.velocity, nb.indptr, nb.indices,
+                                    moving, pair_eta, rho=model.density,
+                                    gravity=np.zeros(3), dt=dt,
+                                    re_lap=model.re_laplacian, n0_lap=ll.n0, lam=ll.lam,
+                                    dim=model.dim,
+                                    pair_mean="harmonic" if stress else model.viscosity_mean,
+                                    shear_rate=state.shear_rate, pressure=state.pressure,
+                                    law=model.law_parameters, wall_depth=state.wall_depth, gap=gap,
+                                    beta_max=model.wall_mirror_beta_max, period=work.period,
+                                    volume=volume, row_weight=weight)
+    if stress:
+        k, k0, c = yield_operator(state, model, work, nb, moving, eta, gap, volume)
+        a = (a + dt * k).tocsr()
+        rhs = rhs - dt * (k0 - c)
+    return a, rhs, rows
+
+
+def yield_operator(state, model, work, nb, moving, eta, gap, volume=None):
+    """K, k0, c of physics/stress.stress_operator for eta_y = eta' - eta over the moving
+    particles (clipped at 0: a given dilatant k below eta/gdot would make it negative), c at
+    the current velocity."""
+    grads, known, rows = gradient_matrices(
+        state.position, state.velocity, *nb.within(model.re_shear_rate), moving,
+        re=model.re_shear_rate, n0=model.lattice_shear_rate.n0, dim=model.dim,
+        wall_depth=state.wall_depth, gap=gap, beta_max=model.wall_mirror_beta_max,
+        period=work.period, volume=volume)
+    eta0 = model.dynamic_viscosity
+    eta_yield = np.maximum(eta[rows] - eta0, 0.0)
+    velocity = state.velocity[rows]
+    gdot_now = shear_rate_of(velocity_gradient(grads, known, velocity))
+    eta_now = model.rheology.viscosity(gdot_now, state.pressure[rows], eta0)
+    surface = near_free_surface(state.position, *nb.within(model.re_shear_rate), moving,
+                                state.free_surface, model.re_shear_rate, work.period)
+    return stress_operator(grads, known, eta_yield, velocity, rho=model.density,
+                           eta_yield_now=np.maximum(eta_now - eta0, 0.0),
+                           bulk=~surface[rows])

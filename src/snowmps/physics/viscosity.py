@@ -45,6 +45,7 @@ from .walls import wall_factor
 
 VISCOUS_SCHEMES = ("auto", "explicit", "implicit")
 PAIR_MEANS = ("midpoint", "harmonic")
+VISCOUS_FORMS = ("pairwise", "stress")  # physics/stress.py
 
 
 @nb.njit(inline="always")
@@ -62,10 +63,11 @@ def _pair_viscosity(eta, i, j, moving_j, midpoint, gdot, pressure, law):
 @nb.njit(parallel=True, cache=True)
 def predict_velocity(position, velocity, indptr, indices, moving, eta, rho, gravity, dt,
                      re_lap, n0_lap, lam, dim, midpoint, gdot, pressure, law, wall_depth, gap,
-                     beta_max, period, volume=None):
+                     beta_max, period, volume=None, row_weight=None):
     """Explicit Eq. 10 with a per-particle viscosity eta (Pa s) and the pair viscosity of
     ``midpoint`` (else harmonic; gdot, pressure, law as in physics/rheology.py); returns u*
-    (rows of fixed particles keep their velocity)."""
+    (rows of fixed particles keep their velocity). ``row_weight`` s_i divides particle i's
+    viscous term (physics/walls.curvature_weight; None: 1)."""
     out = velocity.copy()
     coef = 2.0 * dim / (lam * n0_lap * rho)
     rows_on = np.flatnonzero(moving)  # balanced threads (see operators.py)
@@ -86,9 +88,10 @@ def predict_velocity(position, velocity, indptr, indices, moving, eta, rho, grav
                     lx += (velocity[j, 0] - b * velocity[i, 0]) * f
                     ly += (velocity[j, 1] - b * velocity[i, 1]) * f
                     lz += (velocity[j, 2] - b * velocity[i, 2]) * f
-        out[i, 0] = velocity[i, 0] + (coef * lx + gravity[0]) * dt
-        out[i, 1] = velocity[i, 1] + (coef * ly + gravity[1]) * dt
-        out[i, 2] = velocity[i, 2] + (coef * lz + gravity[2]) * dt
+        c = coef if row_weight is None else coef / row_weight[i]
+        out[i, 0] = velocity[i, 0] + (c * lx + gravity[0]) * dt
+        out[i, 1] = velocity[i, 1] + (c * ly + gravity[1]) * dt
+        out[i, 2] = velocity[i, 2] + (c * lz + gravity[2]) * dt
     return out
 
 
@@ -114,17 +117,18 @@ def _viscous_row_counts(position, indptr, indices, moving, index, re_lap, period
 @nb.njit(parallel=True, cache=True)
 def _viscous_fill(position, velocity, indptr, indices, moving, index, eta, scale, gravity, dt,
                   re_lap, midpoint, gdot, pressure, law, wall_depth, gap, beta_max, period,
-                  a_ptr, a_idx, a_val, rhs, volume):
+                  a_ptr, a_idx, a_val, rhs, volume, row_weight):
     rows_on = np.flatnonzero(moving)  # balanced threads (see operators.py)
     for slot in nb.prange(rows_on.shape[0]):
         i = rows_on[slot]
         row = index[i]
         p = a_ptr[row]
         q = p + 1
-        diag = 1.0
-        bx = velocity[i, 0] + dt * gravity[0]
-        by = velocity[i, 1] + dt * gravity[1]
-        bz = velocity[i, 2] + dt * gravity[2]
+        s = row_weight[i]  # row i multiplied by s_i: symmetric whatever s
+        diag = s
+        bx = s * (velocity[i, 0] + dt * gravity[0])
+        by = s * (velocity[i, 1] + dt * gravity[1])
+        bz = s * (velocity[i, 2] + dt * gravity[2])
         for k in range(indptr[i], indptr[i + 1]):
             j = indices[k]
             dx, dy, dz = displacement(position, i, j, period)
@@ -154,14 +158,15 @@ def _viscous_fill(position, velocity, indptr, indices, moving, index, eta, scale
 def assemble_viscous(position, velocity, indptr, indices, moving, eta, *, rho, gravity, dt,
                      re_lap, n0_lap, lam, dim, pair_mean="harmonic", shear_rate=None,
                      pressure=None, law=None, wall_depth=None, gap=None, beta_max=1.0,
-                     period=None, volume=None):
+                     period=None, volume=None, row_weight=None):
     """Backward-Euler viscous system over the moving particles (``pair_mean`` "midpoint"
     needs the particles' shear rate and pressure and the law's parameters).
 
-    Row i: u*_i + dt/rho * 2d/(lambda n0) sum_j eta_ij w_ij (u*_i - u*_j) = u_i + dt g, with
-    fixed neighbours' velocities moved to the right-hand side. Returns (A, rhs, rows): A is
-    CSR (symmetric, strictly diagonally dominant, so SPD), rhs is (m, 3), rows the particle
-    indices of the matrix rows.
+    Row i: s_i u*_i + dt/rho * 2d/(lambda n0) sum_j eta_ij w_ij (u*_i - u*_j)
+    = s_i (u_i + dt g), with fixed neighbours' velocities moved to the right-hand side and s_i
+    the ``row_weight`` (physics/walls.curvature_weight; None: 1), i.e. the viscous term of
+    row i divided by s_i. Returns (A, rhs, rows): A is CSR (symmetric, strictly diagonally
+    dominant, so SPD), rhs is (m, 3), rows the particle indices of the matrix rows.
     """
     period = as_period(period)
     n = len(moving)
@@ -186,9 +191,11 @@ def assemble_viscous(position, velocity, indptr, indices, moving, eta, *, rho, g
     a_val = np.empty(a_ptr[-1])
     rhs = np.empty((m, 3))
     scale = dt * 2.0 * dim / (lam * n0_lap * rho)
+    row_weight = np.ones(n) if row_weight is None else row_weight
     _viscous_fill(position, velocity, indptr, indices, moving, index, eta, scale,
                   np.asarray(gravity, float), dt, re_lap, midpoint, gdot, pressure, law,
-                  wall_depth, gap, float(beta_max), period, a_ptr, a_idx, a_val, rhs, volume)
+                  wall_depth, gap, float(beta_max), period, a_ptr, a_idx, a_val, rhs, volume,
+                  row_weight)
     a = sp.csr_matrix((a_val, a_idx, a_ptr), shape=(m, m))
     a.has_sorted_indices = False
     return a, rhs, rows

@@ -24,6 +24,10 @@ from ..simulation import Simulation
 from .common import ValidationResult, layer_means, save_figure, write_result, write_table
 
 STANDARD = dict(spacing=0.005, half_width=0.05, end_time=1.5)
+# The standard configuration's discretisation: the yield part of eta' as a particle stress
+# (physics/stress.py). With the pairwise default the plug edge is smeared 2.3 l0 into the
+# plug (docs/validation.md); pass viscous_form="pairwise" to measure that.
+STANDARD_MODEL = dict(viscous_form="stress")
 PLUG_SHEAR_FRACTION = 0.01
 
 
@@ -56,6 +60,7 @@ def plug_half_width(z, stress, tau0):
 
 
 def _run_one(dim, out_dir, spacing, end_time, average_fraction, progress, **model_options):
+    model_options = {**STANDARD_MODEL, **model_options}
     case = bingham_poiseuille(dim=dim, spacing=spacing, half_width=STANDARD["half_width"],
                               end_time=end_time, **model_options)
     p = case.parameters
@@ -89,7 +94,8 @@ def _run_one(dim, out_dir, spacing, end_time, average_fraction, progress, **mode
     plug = plug_half_width(z, gdot, threshold)
     return dict(l0=l0, z=z, u=u, exact=exact, tau=gdot, l2=l2, plug=plug,
                 plug_exact=p["plug_half_width"] + threshold * eta / f,
-                particles=case.state.size, steps=sim.steps, history=history, parameters=p)
+                particles=case.state.size, steps=sim.steps, history=history, parameters=p,
+                viscous_form=case.model.viscous_form)
 
 
 def run(dim: int, out_dir: Path, spacing: float | None = None, end_time: float | None = None,
@@ -129,7 +135,8 @@ def run(dim: int, out_dir: Path, spacing: float | None = None, end_time: float |
     result = ValidationResult(name, passed, errors, criteria, figure=str(out_dir / f"{name}.png"),
                               table=str(out_dir / "profile.csv"),
                               extra=dict(spacing=std["l0"], particles=std["particles"],
-                                         steps=std["steps"]))
+                                         steps=std["steps"],
+                                         viscous_form=std["viscous_form"]))
     write_result(out_dir, result)
     return result
 
@@ -152,7 +159,8 @@ def _figure(path, runs):
         a1.axhline(p["half_width"] + sgn * p["plug_half_width"], color="0.6", ls=":", lw=0.8)
     a1.set_xlabel("velocity u_x (m/s)")
     a1.set_ylabel("z (m)")
-    a1.set_title(f"Bingham Poiseuille: tau0 = {p['yield_stress']} Pa, eta = {p['viscosity']} Pa s")
+    a1.set_title(f"Bingham Poiseuille: tau0 = {p['yield_stress']} Pa, eta = {p['viscosity']} Pa s"
+                 f" ({runs[0]['viscous_form']} form)", fontsize=10)
     a1.legend(fontsize=8)
     for r in runs:
         h = np.array(r["history"]["umax"])

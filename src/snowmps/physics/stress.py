@@ -1,0 +1,214 @@
+"""The yield part of the viscous term as the divergence of a particle stress (``viscous_form
+= "stress"``, docs/rheology.md).
+
+The pairwise term of physics/viscosity.py puts a viscosity on every pair within r_e,lap
+(3.1 l0). At a Bingham plug's edge those pairs reach from the sheared layer deep into the
+plug, and the measured shear keeps running about 2 l0 into the analytic plug whatever the
+pair mean, m or the radii (docs/validation.md). This form keeps the pairwise Laplacian for
+the plastic viscosity eta only (a constant, so no pair mean is involved) and writes the
+rest of Eq. 22, eta_y,i = eta'_i - eta (>= 0), as a stress carried by the particle itself:
+
+    (1/rho) div(eta_y grad u_a)_i  ~=  -(1/rho) sum_b [G_b^T diag(eta_y) G_b u_a]_i ,
+
+with G_b the matrix of Eq. 4 (component b of the gradient, radius r_e,shear) over the moving
+particles: the same gradient that measures the shear rate (physics/rheology.py), wall
+particles carrying the mirrored no-slip velocity. On a perfect lattice G_b^T = -G_b, so this
+is the MPS divergence of the particle stress eta_y,i (grad u_a)_i; elsewhere (surface,
+walls) it is the variational form: the force is minus the derivative of the dissipation
+sum_i eta_y,i |G u_a|_i^2 / 2, so the term is symmetric negative semi-definite and can only
+remove energy, and backward Euler with it stays a symmetric positive-definite system.
+
+The stress form is component-wise, div(eta_y grad u_a), not div(2 eta_y D): the two are equal
+for uniform eta_y in incompressible flow and for the simple shear of the validations; the
+component-wise form keeps one matrix for all velocity components. G has a null mode on a
+lattice (a velocity alternating from one layer to the next has a zero Eq. 4 gradient); the
+pairwise Laplacian with eta damps it.
+"""
+
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+import scipy.sparse as sp
+
+from ..operators import as_period, displacement, share, weight
+from .walls import wall_factor
+
+
+@nb.njit(parallel=True, cache=True)
+def _gradient_row_counts(position, indptr, indices, moving, index, re, period):
+    n = position.shape[0]
+    counts = np.zeros(n, dtype=np.int64)
+    rows_on = np.flatnonzero(moving)  # balanced threads (see operators.py)
+    for slot in nb.prange(rows_on.shape[0]):
+        i = rows_on[slot]
+        c = 1
+        for k in range(indptr[i], indptr[i + 1]):
+            j = indices[k]
+            if not moving[j]:
+                continue
+            dx, dy, dz = displacement(position, i, j, period)
+            if np.sqrt(dx * dx + dy * dy + dz * dz) < re:  # the test of _gradient_fill
+                c += 1
+        counts[index[i]] = c
+    return counts
+
+
+@nb.njit(parallel=True, cache=True)
+def _gradient_fill(position, velocity, indptr, indices, moving, index, re, scale, wall_depth,
+                   gap, beta_max, period, volume, g_ptr, g_idx, g_val, known):
+    rows_on = np.flatnonzero(moving)  # balanced threads (see operators.py)
+    for slot in nb.prange(rows_on.shape[0]):
+        i = rows_on[slot]
+        row = index[i]
+        p = g_ptr[row]
+        q = p + 1
+        d0 = d1 = d2 = 0.0
+        for k in range(indptr[i], indptr[i + 1]):
+            j = indices[k]
+            dx, dy, dz = displacement(position, i, j, period)
+            r2 = dx * dx + dy * dy + dz * dz
+            r = np.sqrt(r2)
+            if r >= re:
+                continue
+            f = scale * weight(r, re) * share(volume, j) / r2
+            if moving[j]:
+                g_idx[q] = index[j]
+                g_val[q, 0] = f * dx
+                g_val[q, 1] = f * dy
+                g_val[q, 2] = f * dz
+                q += 1
+                d0 -= f * dx
+                d1 -= f * dy
+                d2 -= f * dz
+            else:  # (u_j - beta u_i): beta on the diagonal, u_j known
+                b = wall_factor(gap[i], wall_depth[j], beta_max)
+                d0 -= b * f * dx
+                d1 -= b * f * dy
+                d2 -= b * f * dz
+                for a in range(3):
+                    known[row, 0, a] += f * dx * velocity[j, a]
+                    known[row, 1, a] += f * dy * velocity[j, a]
+                    known[row, 2, a] += f * dz * velocity[j, a]
+        g_idx[p] = row
+        g_val[p, 0] = d0
+        g_val[p, 1] = d1
+        g_val[p, 2] = d2
+
+
+@nb.njit(parallel=True, cache=True)
+def near_free_surface(position, indptr, indices, rows, surface, re, period):
+    """True for the ``rows`` that are on the free surface or have a surface particle within
+    ``re``: where Eq. 4's stencil is cut by the surface."""
+    n = position.shape[0]
+    out = np.zeros(n, dtype=np.bool_)
+    rows_on = np.flatnonzero(rows)  # balanced threads (see operators.py)
+    for slot in nb.prange(rows_on.shape[0]):
+        i = rows_on[slot]
+        if surface[i]:
+            out[i] = True
+            continue
+        for k in range(indptr[i], indptr[i + 1]):
+            j = indices[k]
+            if not surface[j]:
+                continue
+            dx, dy, dz = displacement(position, i, j, period)
+            if np.sqrt(dx * dx + dy * dy + dz * dz) < re:
+                out[i] = True
+                break
+    return out
+
+
+def gradient_matrices(position, velocity, indptr, indices, moving, *, re, n0, dim,
+                      wall_depth, gap, beta_max, period=None, volume=None):
+    """Eq. 4 over the moving particles as matrices: (G, known, rows).
+
+    G is a list of ``dim`` CSR matrices (m x m; the x and z components in 2D, x, y, z in 3D),
+    ``known`` is (m, dim, 3): the part of (grad u_a)_b carried by fixed particles' own
+    velocities, so that (grad u_a)_b = G[b] @ u_a[rows] + known[:, b, a]. ``rows`` are the
+    particle indices of the matrix rows. Reproduces physics/rheology.shear_rate's gradient.
+    """
+    period = as_period(period)
+    rows = np.flatnonzero(moving)
+    index = np.full(len(moving), -1, dtype=np.int64)
+    index[rows] = np.arange(len(rows))
+    m = len(rows)
+    counts = _gradient_row_counts(position, indptr, indices, moving, index, re, period)
+    g_ptr = np.zeros(m + 1, dtype=np.int64)
+    np.cumsum(counts[:m], out=g_ptr[1:])
+    g_idx = np.empty(g_ptr[-1], dtype=np.int32)
+    g_val = np.empty((g_ptr[-1], 3))
+    known = np.zeros((m, 3, 3))
+    _gradient_fill(position, velocity, indptr, indices, moving, index, re, dim / n0,
+                   wall_depth, gap, float(beta_max), period, volume, g_ptr, g_idx, g_val,
+                   known)
+    axes = (0, 2) if dim == 2 else (0, 1, 2)
+    mats = [sp.csr_matrix((np.ascontiguousarray(g_val[:, b]), g_idx, g_ptr), shape=(m, m))
+            for b in axes]
+    return mats, np.ascontiguousarray(known[:, list(axes), :]), rows
+
+
+def velocity_gradient(gradients, known, velocity):
+    """(m, dim, dim) array grad[i, a, b] = d u_a / d x_b of Eq. 4 at the rows (the ``dim``
+    components and axes that ``gradients`` has)."""
+    dim = len(gradients)
+    comps = (0, 2) if dim == 2 else (0, 1, 2)
+    out = np.empty((gradients[0].shape[0], dim, dim))
+    for b, g in enumerate(gradients):
+        gu = g @ velocity + known[:, b, :]
+        for a, c in enumerate(comps):
+            out[:, a, b] = gu[:, c]
+    return out
+
+
+def shear_rate_of(grad):
+    """sqrt(2 D:D) of :func:`velocity_gradient`'s tensors (physics/rheology.shear_rate)."""
+    d = 0.5 * (grad + np.transpose(grad, (0, 2, 1)))
+    return np.sqrt(2.0 * np.einsum("iab,iab->i", d, d))
+
+
+def stress_operator(gradients, known, eta_yield, velocity, *, rho, eta_yield_now=None,
+                    bulk=None):
+    """(K, k0, c): the yield term per unit mass over the matrix rows,
+
+        (1/rho) div(eta_y grad u_a)  =  -(K @ u_a + k0[:, a]) + c[:, a],
+
+    with K = (1/rho) sum_b G_b^T diag(eta_y) G_b (symmetric positive semi-definite), k0 the
+    fixed particles' share and c the correction that makes the divergence vanish for a
+    uniform stress whatever the particle arrangement:
+
+        F_i = -sum_k G_b[k, i] (tau_k - tau_i),  i.e.  -G_b^T tau + tau_i (G_b^T 1)_i .
+
+    Without c, -G_b^T tau of a uniform tau is tau (G_b^T 1)_i, a force wherever the particles
+    are off the lattice (measured on Bingham Poiseuille: layers of the sheared zone pushed by
+    +-100 N/m^3 of a 400 N/m^3 body force, which drives the null mode of G). c is evaluated at
+    ``velocity`` (the rows' velocities, (m, 3)) with ``eta_yield_now`` (default
+    ``eta_yield``), the yield viscosity at that velocity's own shear rate: then
+    tau_y = eta_y |grad u| stays below tau0 whatever the velocity, and the lagged c is
+    bounded like a body force. (With eta_y of the step's start and a velocity that has moved
+    since, eta_y |grad u| is not bounded: a block at rest with eta_y = m tau0 given a shear
+    rate by the projection blew up in its first step.) ``eta_yield`` is per matrix row (Pa s).
+
+    c is applied on the ``bulk`` rows only (default all): where the stencil is cut by a free
+    surface, -G^T tau carries the surface's natural zero-traction condition, and c would
+    replace it by the particle's own stress outside (measured on the cohesive slope layer of
+    ``coulomb-slope``: a layer thinner than h_c, pushed down-slope by its top layers, flowed
+    at 29 % of the reference speed).
+    """
+    now = w = np.asarray(eta_yield, float) / rho
+    if eta_yield_now is not None:
+        now = np.asarray(eta_yield_now, float) / rho
+    weights = sp.diags(w)
+    k = None
+    k0 = np.zeros((gradients[0].shape[0], 3))
+    c = np.zeros_like(k0)
+    for b, g in enumerate(gradients):
+        gt = g.T.tocsr()
+        term = gt @ (weights @ g)
+        k = term if k is None else k + term
+        k0 += gt @ (weights @ known[:, b, :])
+        column_sum = gt @ np.ones(g.shape[0])
+        c += (column_sum * now)[:, None] * (g @ velocity + known[:, b, :])
+    if bulk is not None:
+        c[~np.asarray(bulk, bool)] = 0.0
+    return k.tocsr(), k0, c

@@ -1,0 +1,131 @@
+"""The yield stress as the divergence of a particle stress (physics/stress.py) and the
+curvature weight of mirrored walls (physics/walls.curvature_weight)."""
+
+import numpy as np
+import pytest
+
+from snowmps.geometry import lattice_block
+from snowmps.neighbors import NeighborList
+from snowmps.operators import lattice_constants
+from snowmps.physics.rheology import shear_rate
+from snowmps.physics.stress import gradient_matrices, stress_operator
+from snowmps.physics.viscosity import assemble_viscous
+from snowmps.physics.walls import curvature_weight, wall_gap
+
+L0 = 0.01
+
+
+def _slab(layers=8, depth_layers=4, jitter=0.0, seed=0):
+    """A 2D strip of fluid on a floor of mirrored wall particles (face at z = 0), 12 l0 long."""
+    fluid = lattice_block([0, 0, 0], [12 * L0, L0, layers * L0], L0, 2)
+    walls = lattice_block([0, 0, -depth_layers * L0], [12 * L0, L0, 0.0], L0, 2)
+    if jitter:
+        fluid = fluid + np.random.default_rng(seed).uniform(-jitter, jitter, fluid.shape) * L0
+        fluid[:, 1] = 0.0
+    pos = np.vstack([fluid, walls])
+    moving = np.zeros(len(pos), bool)
+    moving[:len(fluid)] = True
+    depth = np.where(moving, 0.0, -pos[:, 2])
+    nb = NeighborList.build(pos, 3.1 * L0, 0.0)
+    gap = wall_gap(pos, nb.indptr, nb.indices, moving, depth, None)
+    return pos, moving, depth, nb, gap
+
+
+def test_gradient_matrices_reproduce_the_measured_shear_rate():
+    pos, moving, depth, nb, gap = _slab(jitter=0.1)
+    vel = np.zeros_like(pos)
+    vel[moving, 0] = 3.0 * pos[moving, 2] + 40.0 * pos[moving, 2] ** 2
+    vel[moving, 2] = 0.5 * pos[moving, 0]
+    re = 2.1 * L0
+    n0 = lattice_constants(L0, re, 2).n0
+    g, known, rows = gradient_matrices(pos, vel, nb.indptr, nb.indices, moving, re=re, n0=n0,
+                                       dim=2, wall_depth=depth, gap=gap, beta_max=6.0)
+    grad = np.array([[gb @ vel[rows, a] + known[:, b, a] for b, gb in enumerate(g)]
+                     for a in (0, 2)])  # [component a][axis b]
+    d_xz = 0.5 * (grad[0, 1] + grad[1, 0])
+    mine = np.sqrt(2.0 * (grad[0, 0] ** 2 + grad[1, 1] ** 2 + 2.0 * d_xz**2))
+    theirs = shear_rate(pos, vel, nb.indptr, nb.indices, moving, re, n0, 2, depth, gap, 6.0,
+                        None)[rows]
+    assert np.allclose(mine, theirs, rtol=1e-12, atol=1e-12)
+
+
+def test_stress_divergence_identity_and_symmetry():
+    # F_i = -sum_k G[k, i] (tau_k - tau_i) with tau = eta_y (G u + known), on a disordered cloud
+    pos, moving, depth, nb, gap = _slab(jitter=0.15, seed=3)
+    rng = np.random.default_rng(1)
+    vel = np.zeros_like(pos)
+    vel[moving] = rng.normal(size=(moving.sum(), 3))
+    vel[~moving, 0] = 0.3  # a moving wall: the known part matters
+    re = 2.1 * L0
+    n0 = lattice_constants(L0, re, 2).n0
+    g, known, rows = gradient_matrices(pos, vel, nb.indptr, nb.indices, moving, re=re, n0=n0,
+                                       dim=2, wall_depth=depth, gap=gap, beta_max=6.0)
+    eta_y = rng.uniform(1.0, 50.0, len(rows))
+    rho = 300.0
+    k, k0, c = stress_operator(g, known, eta_y, vel[rows], rho=rho)
+    force = -(k @ vel[rows] + k0) + c
+    expected = np.zeros_like(force)
+    for b, gb in enumerate(g):
+        dense = gb.toarray()
+        tau = eta_y[:, None] * (dense @ vel[rows] + known[:, b, :])
+        expected -= np.einsum("ki,kia->ia", dense, tau[:, None, :] - tau[None, :, :]) / rho
+    assert np.allclose(force, expected, rtol=1e-10, atol=1e-10 * np.abs(expected).max())
+    dense_k = k.toarray()
+    assert np.allclose(dense_k, dense_k.T, atol=1e-12 * np.abs(dense_k).max())
+    assert np.linalg.eigvalsh(dense_k).min() > -1e-9 * np.abs(dense_k).max()
+
+
+def test_stress_divergence_is_exact_for_a_linear_stress_on_the_lattice():
+    # u_x = z^2: Eq. 4 gives du/dz = 2 z exactly on a lattice, tau = eta_y 2 z, div = 2 eta_y
+    pos, moving, depth, nb, gap = _slab(layers=12)
+    vel = np.zeros_like(pos)
+    vel[moving, 0] = pos[moving, 2] ** 2
+    vel[~moving, 0] = pos[~moving, 2] ** 2  # the exact field on the walls too (no mirror)
+    depth0 = np.zeros_like(depth)
+    re = 2.1 * L0
+    n0 = lattice_constants(L0, re, 2).n0
+    g, known, rows = gradient_matrices(pos, vel, nb.indptr, nb.indices, moving, re=re, n0=n0,
+                                       dim=2, wall_depth=depth0, gap=gap, beta_max=6.0)
+    eta_y, rho = 7.0, 200.0
+    k, k0, c = stress_operator(g, known, np.full(len(rows), eta_y), vel[rows], rho=rho)
+    force = -(k @ vel[rows, 0] + k0[:, 0]) + c[:, 0]
+    x, z = pos[rows, 0], pos[rows, 2]
+    # two stencils (4.2 l0) from the strip's ends, its top and the floor
+    interior = (z > 4.2 * L0) & (z < 7.8 * L0) & (x > 4.2 * L0) & (x < 7.8 * L0)
+    assert interior.sum() >= 9
+    assert np.allclose(force[interior], 2.0 * eta_y / rho, rtol=1e-9)
+
+
+def test_curvature_weight_makes_the_wall_layers_exact_for_a_parabola():
+    pos, moving, depth, nb, gap = _slab(layers=10, depth_layers=4)
+    re, dim = 3.1 * L0, 2
+    lc = lattice_constants(L0, re, dim)
+    s = curvature_weight(pos, nb.indptr, nb.indices, moving, depth, gap, 6.0, re, lc.n0,
+                         lc.lam, dim, None)
+    x, z = pos[:, 0], pos[:, 2]
+    mid = (x > 3.2 * L0) & (x < 8.8 * L0)  # full wall stencils below (the strip has ends)
+    first, second = mid & np.isclose(z, 0.5 * L0), mid & np.isclose(z, 1.5 * L0)
+    assert s[first] == pytest.approx(0.680, abs=1e-3)  # the values in physics/walls.py
+    assert s[second] == pytest.approx(0.928, abs=1e-3)
+    assert np.all(s[~moving] == 1.0) and np.all(s[moving & (z > 4 * L0)] == 1.0)
+    # the viscous force of u = a z + b z^2 (no slip at z = 0) is eta 2b in every layer
+    a_coef, b_coef, eta, rho, dt = 2.0, -150.0, 3.0, 1000.0, 1e-3
+    vel = np.zeros_like(pos)
+    vel[moving, 0] = a_coef * z[moving] + b_coef * z[moving] ** 2
+    for weight, tol in ((None, None), (s, 0.01)):
+        a, rhs, rows = assemble_viscous(pos, vel, nb.indptr, nb.indices, moving,
+                                        np.where(moving, eta, 0.0), rho=rho, gravity=np.zeros(3),
+                                        dt=dt, re_lap=re, n0_lap=lc.n0, lam=lc.lam, dim=dim,
+                                        wall_depth=depth, gap=gap, beta_max=6.0,
+                                        row_weight=weight)
+        sw = np.ones(len(rows)) if weight is None else weight[rows]
+        force = -(a @ vel[rows, 0] - rhs[:, 0]) / (dt * sw) * rho
+        exact = 2.0 * b_coef * eta
+        zr = z[rows]
+        inside = mid[rows] & (zr < 6 * L0)  # (and away from the strip's top)
+        near = inside & (zr < 2 * L0)
+        if tol is None:  # the plain mirror sees 68 % of the curvature in the first layer
+            assert force[inside & (zr < L0)] == pytest.approx(0.680 * exact, rel=0.01)
+        else:
+            assert np.allclose(force[near], exact, rtol=tol)
+            assert np.allclose(force[inside], exact, rtol=tol)
