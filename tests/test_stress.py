@@ -8,20 +8,24 @@ from snowmps.geometry import lattice_block
 from snowmps.neighbors import NeighborList
 from snowmps.operators import lattice_constants
 from snowmps.physics.rheology import shear_rate
-from snowmps.physics.stress import gradient_matrices, stress_operator
+from snowmps.physics.stress import (gradient_matrices, shear_rate_of, stress_operator,
+                                   velocity_gradient)
 from snowmps.physics.viscosity import assemble_viscous
 from snowmps.physics.walls import curvature_weight, wall_gap
 
 L0 = 0.01
 
 
-def _slab(layers=8, depth_layers=4, jitter=0.0, seed=0):
-    """A 2D strip of fluid on a floor of mirrored wall particles (face at z = 0), 12 l0 long."""
-    fluid = lattice_block([0, 0, 0], [12 * L0, L0, layers * L0], L0, 2)
-    walls = lattice_block([0, 0, -depth_layers * L0], [12 * L0, L0, 0.0], L0, 2)
+def _slab(layers=8, depth_layers=4, jitter=0.0, seed=0, dim=2, length=12):
+    """A strip (2D) or slab (3D, ``length`` l0 square) of fluid on a floor of mirrored wall
+    particles (face at z = 0), ``length`` l0 long."""
+    side = length * L0 if dim == 3 else L0
+    fluid = lattice_block([0, 0, 0], [length * L0, side, layers * L0], L0, dim)
+    walls = lattice_block([0, 0, -depth_layers * L0], [length * L0, side, 0.0], L0, dim)
     if jitter:
         fluid = fluid + np.random.default_rng(seed).uniform(-jitter, jitter, fluid.shape) * L0
-        fluid[:, 1] = 0.0
+        if dim == 2:
+            fluid[:, 1] = 0.0
     pos = np.vstack([fluid, walls])
     moving = np.zeros(len(pos), bool)
     moving[:len(fluid)] = True
@@ -44,22 +48,31 @@ def test_gradient_matrices_reproduce_the_measured_shear_rate():
                      for a in (0, 2)])  # [component a][axis b]
     d_xz = 0.5 * (grad[0, 1] + grad[1, 0])
     mine = np.sqrt(2.0 * (grad[0, 0] ** 2 + grad[1, 1] ** 2 + 2.0 * d_xz**2))
+    tensor = velocity_gradient(g, known, vel[rows])
+    assert np.allclose(tensor, np.moveaxis(grad, 2, 0), rtol=1e-14, atol=1e-14)
+    assert np.allclose(shear_rate_of(tensor), mine, rtol=1e-12)
     theirs = shear_rate(pos, vel, nb.indptr, nb.indices, moving, re, n0, 2, depth, gap, 6.0,
                         None)[rows]
     assert np.allclose(mine, theirs, rtol=1e-12, atol=1e-12)
 
 
-def test_stress_divergence_identity_and_symmetry():
+@pytest.mark.parametrize("dim", [2, 3])
+def test_stress_divergence_identity_and_symmetry(dim):
     # F_i = -sum_k G[k, i] (tau_k - tau_i) with tau = eta_y (G u + known), on a disordered cloud
-    pos, moving, depth, nb, gap = _slab(jitter=0.15, seed=3)
+    if dim == 2:
+        pos, moving, depth, nb, gap = _slab(jitter=0.15, seed=3)
+    else:
+        pos, moving, depth, nb, gap = _slab(layers=4, depth_layers=3, jitter=0.15, seed=3,
+                                            dim=3, length=5)
     rng = np.random.default_rng(1)
     vel = np.zeros_like(pos)
     vel[moving] = rng.normal(size=(moving.sum(), 3))
     vel[~moving, 0] = 0.3  # a moving wall: the known part matters
     re = 2.1 * L0
-    n0 = lattice_constants(L0, re, 2).n0
+    n0 = lattice_constants(L0, re, dim).n0
     g, known, rows = gradient_matrices(pos, vel, nb.indptr, nb.indices, moving, re=re, n0=n0,
-                                       dim=2, wall_depth=depth, gap=gap, beta_max=6.0)
+                                       dim=dim, wall_depth=depth, gap=gap, beta_max=6.0)
+    assert len(g) == dim and known.shape == (len(rows), dim, 3)
     eta_y = rng.uniform(1.0, 50.0, len(rows))
     rho = 300.0
     k, k0, c = stress_operator(g, known, eta_y, vel[rows], rho=rho)
@@ -129,3 +142,23 @@ def test_curvature_weight_makes_the_wall_layers_exact_for_a_parabola():
         else:
             assert np.allclose(force[near], exact, rtol=tol)
             assert np.allclose(force[inside], exact, rtol=tol)
+
+
+@pytest.mark.parametrize("field, value, words", [
+    ("viscous_form", "tensor", "viscous_form must be one of"),
+    ("wall_curvature", "yes", "wall_curvature must be true or false"),
+])
+def test_bad_viscous_options_name_the_field(field, value, words):
+    from snowmps.model import MPSModel
+
+    with pytest.raises(ValueError, match=words):
+        MPSModel(dim=2, spacing=L0, **{field: value})
+
+
+def test_scenario_numerics_select_the_viscous_form():
+    from snowmps.scenario.schema import Numerics
+
+    assert Numerics().viscous_form == "pairwise"
+    assert Numerics(viscous_form="stress").viscous_form == "stress"
+    with pytest.raises(Exception, match="viscous_form"):
+        Numerics(viscous_form="tensor")
