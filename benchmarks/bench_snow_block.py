@@ -28,7 +28,7 @@ def spacing_for(target: int) -> float:
 
 
 def measure(target, steps, warmup, advance_to, scheme, viscous_solver="amg-cg",
-            viscous_form="pairwise"):
+            viscous_form="stress"):
     import numpy as np
 
     from snowmps.cases.slope import snow_block
@@ -90,7 +90,7 @@ def main() -> None:
     p.add_argument("--scheme", default="auto", choices=("auto", "implicit", "explicit"),
                    help="viscous scheme (explicit is limited by the viscous time step)")
     p.add_argument("--viscous-solver", default="jacobi-cg", choices=("amg-cg", "pyamg-cg", "jacobi-cg"))
-    p.add_argument("--viscous-form", default="pairwise", choices=("pairwise", "stress"),
+    p.add_argument("--viscous-form", default="stress", choices=("pairwise", "stress"),
                    help="discretisation of the viscous term (physics/stress.py)")
     args = p.parse_args()
     r = measure(args.particles, args.steps, args.warmup, args.advance_to, args.scheme,

@@ -158,7 +158,7 @@ def test_bad_viscous_options_name_the_field(field, value, words):
 def test_scenario_numerics_select_the_viscous_form():
     from snowmps.scenario.schema import Numerics
 
-    assert Numerics().viscous_form == "pairwise"
-    assert Numerics(viscous_form="stress").viscous_form == "stress"
+    assert Numerics().viscous_form == "stress"
+    assert Numerics(viscous_form="pairwise").viscous_form == "pairwise"
     with pytest.raises(Exception, match="viscous_form"):
         Numerics(viscous_form="tensor")

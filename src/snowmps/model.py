@@ -29,9 +29,13 @@ class MPSModel:
     # explicit, implicit, or auto: explicit while dt <= D l0^2 / nu'_max, else implicit
     viscous_scheme: str = "auto"
     viscosity_mean: str = "midpoint"  # pair viscosity eta_ij (physics/viscosity.py)
-    # "pairwise": all of eta' on the pairs (physics/viscosity.py); "stress": the pairs carry
-    # the plastic viscosity eta, the rest of eta' is a particle stress (physics/stress.py)
-    viscous_form: str = "pairwise"
+    # "stress": the pairs carry the plastic viscosity eta (+ yield_pair_fraction of the rest),
+    # the rest of eta' is a particle stress (physics/stress.py; sharp plug edges, measured in
+    # docs/rheology.md); "pairwise": all of eta' on the pairs (physics/viscosity.py)
+    viscous_form: str = "stress"
+    # with "stress": the share theta of eta_y = eta' - eta left on the pairs, which damps the
+    # null mode of Eq. 4 (a deposit otherwise keeps jittering; physics/stress.py)
+    yield_pair_fraction: float = 0.05
     # mirrored no-slip walls (Morris et al. 1997): cap of beta = 1 + d_wall / d_fluid; 1 = off
     wall_mirror_beta_max: float = 6.0
     # the viscous term of particles near a mirrored wall divided by the share of a wall-normal
@@ -106,6 +110,9 @@ class MPSModel:
         if self.viscous_form not in VISCOUS_FORMS:
             raise ValueError(f"viscous_form must be one of {VISCOUS_FORMS}, "
                              f"got {self.viscous_form!r}")
+        if not 0.0 <= self.yield_pair_fraction <= 1.0:
+            raise ValueError("yield_pair_fraction must be in [0, 1] (0: all of eta' - eta as a "
+                             f"particle stress), got {self.yield_pair_fraction}")
         if self.wall_curvature not in (True, False):
             raise ValueError(f"wall_curvature must be true or false, got {self.wall_curvature!r}")
         object.__setattr__(self, "wall_curvature", bool(self.wall_curvature))

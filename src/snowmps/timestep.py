@@ -192,7 +192,7 @@ def step(state: ParticleState, model: MPSModel, work: Workspace, dt: float) -> S
         u_star[moving] += dt * model.gravity_vector
     else:
         stress = model.viscous_form == "stress" and not model.rheology.is_newtonian
-        pair_eta = np.where(moving, model.dynamic_viscosity, 0.0) if stress else eta
+        pair_eta = pair_viscosity(model, eta, moving) if stress else eta
         u_star = predict_velocity(state.position, state.velocity, nb.indptr, nb.indices, moving,
                                   pair_eta, model.density, model.gravity_vector, dt,
                                   model.re_laplacian, ll.n0, ll.lam, d,
@@ -417,12 +417,12 @@ def implicit_viscous_velocity(state, model, work, nb, moving, eta, gap, dt, volu
 
 def viscous_system(state, model, work, nb, moving, eta, gap, dt, volume=None, weight=None):
     """(A, rhs, rows) of the backward-Euler viscous step (physics/viscosity.assemble_viscous),
-    with ``viscous_form = "stress"`` the pairwise term for the plastic viscosity only plus dt K
-    of physics/stress.py for the rest of eta'. ``weight``: the rows' s_i (wall_weight); the
+    with ``viscous_form = "stress"`` the pairwise term for eta + theta eta_y only
+    (pair_viscosity) plus dt K of physics/stress.py for the rest of eta'. ``weight``: the rows' s_i (wall_weight); the
     whole viscous term of row i is divided by s_i, so that A stays symmetric."""
     ll = model.lattice_laplacian
     stress = model.viscous_form == "stress" and not model.rheology.is_newtonian
-    pair_eta = np.where(moving, model.dynamic_viscosity, 0.0) if stress else eta
+    pair_eta = pair_viscosity(model, eta, moving) if stress else eta
     a, rhs, rows = assemble_viscous(state.position, state.velocity, nb.indptr, nb.indices,
                                     moving, pair_eta, rho=model.density,
                                     gravity=np.zeros(3), dt=dt,
@@ -440,22 +440,33 @@ def viscous_system(state, model, work, nb, moving, eta, gap, dt, volume=None, we
     return a, rhs, rows
 
 
+def pair_viscosity(model, eta, moving):
+    """The particle viscosity the pairs carry with ``viscous_form = "stress"``:
+    eta + theta eta_y, theta = ``yield_pair_fraction`` (physics/stress.py: the pairs' share
+    damps the null mode of Eq. 4), with the harmonic pair mean."""
+    eta0 = model.dynamic_viscosity
+    theta = model.yield_pair_fraction
+    return np.where(moving, eta0 + theta * np.maximum(eta - eta0, 0.0), 0.0)
+
+
 def yield_operator(state, model, work, nb, moving, eta, gap, volume=None):
-    """K, k0, c of physics/stress.stress_operator for eta_y = eta' - eta over the moving
-    particles (clipped at 0: a given dilatant k below eta/gdot would make it negative), c at
-    the current velocity."""
+    """K, k0, c of physics/stress.stress_operator for (1 - theta) eta_y, eta_y = eta' - eta, over
+    the moving particles (clipped at 0: a given dilatant k below eta/gdot would make it
+    negative; theta = ``yield_pair_fraction``, the share on the pairs), c at the current
+    velocity."""
     grads, known, rows = gradient_matrices(
         state.position, state.velocity, *nb.within(model.re_shear_rate), moving,
         re=model.re_shear_rate, n0=model.lattice_shear_rate.n0, dim=model.dim,
         wall_depth=state.wall_depth, gap=gap, beta_max=model.wall_mirror_beta_max,
         period=work.period, volume=volume)
     eta0 = model.dynamic_viscosity
-    eta_yield = np.maximum(eta[rows] - eta0, 0.0)
+    share = 1.0 - model.yield_pair_fraction
+    eta_yield = share * np.maximum(eta[rows] - eta0, 0.0)
     velocity = state.velocity[rows]
     gdot_now = shear_rate_of(velocity_gradient(grads, known, velocity))
     eta_now = model.rheology.viscosity(gdot_now, state.pressure[rows], eta0)
     surface = near_free_surface(state.position, *nb.within(model.re_shear_rate), moving,
                                 state.free_surface, model.re_shear_rate, work.period)
     return stress_operator(grads, known, eta_yield, velocity, rho=model.density,
-                           eta_yield_now=np.maximum(eta_now - eta0, 0.0),
+                           eta_yield_now=share * np.maximum(eta_now - eta0, 0.0),
                            bulk=~surface[rows])

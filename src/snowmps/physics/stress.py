@@ -167,6 +167,75 @@ def shear_rate_of(grad):
     return np.sqrt(2.0 * np.einsum("iab,iab->i", d, d))
 
 
+def _transpose(ptr, idx, val, m):
+    """CSR transpose of a matrix with several value columns sharing one pattern."""
+    order = sp.csr_matrix((np.arange(1, len(idx) + 1, dtype=np.float64), idx, ptr),
+                          shape=(m, m)).T.tocsr()
+    perm = order.data.astype(np.int64) - 1
+    return order.indptr, order.indices, np.ascontiguousarray(val[perm])
+
+
+N_BLOCKS = 64  # row blocks of the product (each with its own column marker)
+
+
+@nb.njit(parallel=True, cache=True)
+def _gram_counts(t_ptr, t_idx, ptr, idx, m):
+    counts = np.zeros(m, dtype=np.int64)
+    for block in nb.prange(N_BLOCKS):
+        marker = np.full(m, -1, dtype=np.int64)
+        for i in range(block * m // N_BLOCKS, (block + 1) * m // N_BLOCKS):
+            n = 0
+            for p in range(t_ptr[i], t_ptr[i + 1]):
+                k = t_idx[p]
+                for q in range(ptr[k], ptr[k + 1]):
+                    j = idx[q]
+                    if marker[j] != i:
+                        marker[j] = i
+                        n += 1
+            counts[i] = n
+    return counts
+
+
+@nb.njit(parallel=True, cache=True)
+def _gram_fill(t_ptr, t_idx, t_val, ptr, idx, val, w, m, out_ptr, out_idx, out_val):
+    dims = val.shape[1]
+    for block in nb.prange(N_BLOCKS):
+        slot = np.full(m, -1, dtype=np.int64)  # where column j sits in the current row
+        for i in range(block * m // N_BLOCKS, (block + 1) * m // N_BLOCKS):
+            start = out_ptr[i]
+            n = 0
+            for p in range(t_ptr[i], t_ptr[i + 1]):
+                k = t_idx[p]  # G[k, i] != 0
+                for q in range(ptr[k], ptr[k + 1]):
+                    j = idx[q]
+                    v = 0.0
+                    for b in range(dims):
+                        v += t_val[p, b] * val[q, b]
+                    v *= w[k]
+                    if slot[j] < start:  # first time in row i (earlier rows sit below start)
+                        slot[j] = start + n
+                        out_idx[start + n] = j
+                        out_val[start + n] = v
+                        n += 1
+                    else:
+                        out_val[slot[j]] += v
+
+
+def _weighted_gram(t_ptr, t_idx, t_val, ptr, idx, val, w, m):
+    """sum_b G_b^T diag(w) G_b as CSR, row by row (Gustavson) on all threads; the same bits
+    whatever the thread count (a row's sums run in a fixed order)."""
+    counts = _gram_counts(t_ptr, t_idx, ptr, idx, m)
+    out_ptr = np.zeros(m + 1, dtype=np.int64)
+    np.cumsum(counts, out=out_ptr[1:])
+    out_idx = np.empty(out_ptr[-1], dtype=np.int32)
+    out_val = np.empty(out_ptr[-1])
+    _gram_fill(t_ptr, t_idx, t_val, ptr, idx, val, np.ascontiguousarray(w), m, out_ptr,
+               out_idx, out_val)
+    k = sp.csr_matrix((out_val, out_idx, out_ptr), shape=(m, m))
+    k.has_sorted_indices = False
+    return k
+
+
 def stress_operator(gradients, known, eta_yield, velocity, *, rho, eta_yield_now=None,
                     bulk=None):
     """(K, k0, c): the yield term per unit mass over the matrix rows,
@@ -198,17 +267,19 @@ def stress_operator(gradients, known, eta_yield, velocity, *, rho, eta_yield_now
     now = w = np.asarray(eta_yield, float) / rho
     if eta_yield_now is not None:
         now = np.asarray(eta_yield_now, float) / rho
-    weights = sp.diags(w)
-    k = None
-    k0 = np.zeros((gradients[0].shape[0], 3))
+    m = gradients[0].shape[0]
+    ptr, idx = gradients[0].indptr, gradients[0].indices  # one pattern for every axis
+    val = np.column_stack([g.data for g in gradients])
+    t_ptr, t_idx, t_val = _transpose(ptr, idx, val, m)
+    k = _weighted_gram(t_ptr, t_idx, t_val, ptr, idx, val, w, m)
+    # G_b^T (w known_b), (G_b^T 1) and the lagged correction
+    k0 = np.zeros((m, 3))
     c = np.zeros_like(k0)
-    for b, g in enumerate(gradients):
-        gt = g.T.tocsr()
-        term = gt @ (weights @ g)
-        k = term if k is None else k + term
-        k0 += gt @ (weights @ known[:, b, :])
-        column_sum = gt @ np.ones(g.shape[0])
-        c += (column_sum * now)[:, None] * (g @ velocity + known[:, b, :])
+    for b in range(len(gradients)):
+        gt = sp.csr_matrix((t_val[:, b], t_idx, t_ptr), shape=(m, m))
+        k0 += gt @ (w[:, None] * known[:, b, :])
+        column_sum = gt @ np.ones(m)
+        c += (column_sum * now)[:, None] * (gradients[b] @ velocity + known[:, b, :])
     if bulk is not None:
         c[~np.asarray(bulk, bool)] = 0.0
-    return k.tocsr(), k0, c
+    return k, k0, c

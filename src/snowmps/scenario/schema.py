@@ -67,7 +67,7 @@ class Numerics(Strict):
                                             "system itself")
     viscous_scheme: Literal["auto", "explicit", "implicit"] = "auto"
     viscous_form: Literal["pairwise", "stress"] = Field(
-        "pairwise", description="'stress': the yield part of eta' as a particle stress "
+        "stress", description="'stress': the yield part of eta' as a particle stress "
         "(sharp plug edges; docs/rheology.md), 'pairwise': all of eta' on the pairs")
     wall_refinement: Literal[1, 2] = Field(1, description="2: the wall face at l0/2 spacing "
                                            "against leakage (the paper's Fig. 3; "

@@ -24,9 +24,9 @@ from ..simulation import Simulation
 from .common import ValidationResult, layer_means, save_figure, write_result, write_table
 
 STANDARD = dict(spacing=0.005, half_width=0.05, end_time=1.5)
-# The standard configuration's discretisation: the yield part of eta' as a particle stress
-# (physics/stress.py). With the pairwise default the plug edge is smeared 2.3 l0 into the
-# plug (docs/validation.md); pass viscous_form="pairwise" to measure that.
+# The standard configuration's discretisation, pinned: the yield part of eta' as a particle
+# stress (physics/stress.py, the model default). With viscous_form="pairwise" the plug edge
+# is smeared 2.3 l0 into the plug (docs/validation.md).
 STANDARD_MODEL = dict(viscous_form="stress")
 PLUG_SHEAR_FRACTION = 0.01
 
