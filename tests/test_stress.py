@@ -162,3 +162,17 @@ def test_scenario_numerics_select_the_viscous_form():
     assert Numerics(viscous_form="pairwise").viscous_form == "pairwise"
     with pytest.raises(Exception, match="viscous_form"):
         Numerics(viscous_form="tensor")
+
+
+def test_weighted_gram_matches_the_sparse_product():
+    pos, moving, depth, nb, gap = _slab(layers=5, depth_layers=3, jitter=0.2, seed=5, dim=3,
+                                        length=6)
+    vel = np.zeros_like(pos)
+    re = 2.1 * L0
+    n0 = lattice_constants(L0, re, 3).n0
+    g, known, rows = gradient_matrices(pos, vel, nb.indptr, nb.indices, moving, re=re, n0=n0,
+                                       dim=3, wall_depth=depth, gap=gap, beta_max=6.0)
+    w = np.random.default_rng(2).uniform(0.0, 3.0, len(rows))
+    k, _, _ = stress_operator(g, known, w, vel[rows], rho=1.0)
+    expected = sum((gb.T @ (gb.multiply(w[:, None]))).toarray() for gb in g)
+    assert np.allclose(k.toarray(), expected, rtol=1e-12, atol=1e-12 * np.abs(expected).max())
