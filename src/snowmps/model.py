@@ -176,6 +176,12 @@ class MPSModel:
         return max(reach) * self.spacing
 
     @property
+    def particle_stress(self) -> bool:
+        """True when the step writes the yield part of eta' as a particle stress
+        (``viscous_form = "stress"`` with a non-Newtonian law; physics/stress.py)."""
+        return self.viscous_form == "stress" and not self.rheology.is_newtonian
+
+    @property
     def re_density(self) -> float:
         return self.radius_density * self.spacing
 

@@ -3,7 +3,9 @@
     1. neighbours   keep the Verlet list valid (rebuild, now and then reorder by cell)
     2. rheology     shear rate (Eq. 4 on u) and effective viscosity eta' (Eq. 22) at u^m
     3. explicit     u* = u + (div(eta' grad u)/rho + g) dt (Eq. 10) while the viscous term is
-                    explicit, else u* = u + g dt; r* = r + u* dt (Eq. 11); collisions
+                    explicit, else u* = u + g dt; r* = r + u* dt (Eq. 11); collisions.
+                    div(eta' grad u): pairwise (physics/viscosity.py), by default with the
+                    yield part as a particle stress (physics/stress.py)
     4. density      n* (Eq. 7) and the free surface (Eq. 19 + neighbour count)
     5. assembly     PPE source and matrix (Eq. 18, Eq. 5), Dirichlet p = 0 on the surface
                     (rows: the pressure-carrying particles plus decoupled spare rows,
@@ -191,7 +193,7 @@ def step(state: ParticleState, model: MPSModel, work: Workspace, dt: float) -> S
         u_star = state.velocity.copy()
         u_star[moving] += dt * model.gravity_vector
     else:
-        stress = model.viscous_form == "stress" and not model.rheology.is_newtonian
+        stress = model.particle_stress
         pair_eta = pair_viscosity(model, eta, moving) if stress else eta
         u_star = predict_velocity(state.position, state.velocity, nb.indptr, nb.indices, moving,
                                   pair_eta, model.density, model.gravity_vector, dt,
@@ -416,12 +418,12 @@ def implicit_viscous_velocity(state, model, work, nb, moving, eta, gap, dt, volu
 
 
 def viscous_system(state, model, work, nb, moving, eta, gap, dt, volume=None, weight=None):
-    """(A, rhs, rows) of the backward-Euler viscous step (physics/viscosity.assemble_viscous),
-    with ``viscous_form = "stress"`` the pairwise term for eta + theta eta_y only
-    (pair_viscosity) plus dt K of physics/stress.py for the rest of eta'. ``weight``: the rows' s_i (wall_weight); the
-    whole viscous term of row i is divided by s_i, so that A stays symmetric."""
+    """(A, rhs, rows) of the backward-Euler viscous step (physics/viscosity.assemble_viscous);
+    with the particle stress (``model.particle_stress``) the pairs carry eta + theta eta_y only
+    (pair_viscosity) and dt K of physics/stress.py the rest of eta'. ``weight``: the rows' s_i
+    (wall_weight); the whole viscous term of row i is divided by s_i, so A stays symmetric."""
     ll = model.lattice_laplacian
-    stress = model.viscous_form == "stress" and not model.rheology.is_newtonian
+    stress = model.particle_stress
     pair_eta = pair_viscosity(model, eta, moving) if stress else eta
     a, rhs, rows = assemble_viscous(state.position, state.velocity, nb.indptr, nb.indices,
                                     moving, pair_eta, rho=model.density,

@@ -1,12 +1,13 @@
 """The yield part of the viscous term as the divergence of a particle stress (``viscous_form
-= "stress"``, docs/rheology.md).
+= "stress"``, the default; docs/rheology.md).
 
 The pairwise term of physics/viscosity.py puts a viscosity on every pair within r_e,lap
 (3.1 l0). At a Bingham plug's edge those pairs reach from the sheared layer deep into the
 plug, and the measured shear keeps running about 2 l0 into the analytic plug whatever the
-pair mean, m or the radii (docs/validation.md). This form keeps the pairwise Laplacian for
-the plastic viscosity eta only (a constant, so no pair mean is involved) and writes the
-rest of Eq. 22, eta_y,i = eta'_i - eta (>= 0), as a stress carried by the particle itself:
+pair mean, m or the radii (docs/validation.md). This form leaves on the pairs only the
+plastic viscosity eta plus a share theta (``yield_pair_fraction``, 0.05) of the rest of
+Eq. 22, eta_y,i = eta'_i - eta (>= 0), and writes (1 - theta) eta_y as a stress carried by
+the particle itself:
 
     (1/rho) div(eta_y grad u_a)_i  ~=  -(1/rho) sum_b [G_b^T diag(eta_y) G_b u_a]_i ,
 
@@ -22,7 +23,7 @@ The stress form is component-wise, div(eta_y grad u_a), not div(2 eta_y D): the 
 for uniform eta_y in incompressible flow and for the simple shear of the validations; the
 component-wise form keeps one matrix for all velocity components. G has a null mode on a
 lattice (a velocity alternating from one layer to the next has a zero Eq. 4 gradient); the
-pairwise Laplacian with eta damps it.
+pairs' eta + theta eta_y damp it (with theta = 0 a deposit kept jittering for seconds).
 """
 
 from __future__ import annotations
