@@ -176,3 +176,30 @@ def test_weighted_gram_matches_the_sparse_product():
     k, _, _ = stress_operator(g, known, w, vel[rows], rho=1.0)
     expected = sum((gb.T @ (gb.multiply(w[:, None]))).toarray() for gb in g)
     assert np.allclose(k.toarray(), expected, rtol=1e-12, atol=1e-12 * np.abs(expected).max())
+
+
+def test_explicit_and_implicit_stress_steps_agree_for_a_small_step():
+    from snowmps.cases.periodic import bingham_poiseuille
+    from snowmps.state import Kind
+    from snowmps.timestep import Workspace, step
+    from snowmps.validate.bingham_poiseuille import analytic_velocity
+
+    out = {}
+    for scheme in ("explicit", "implicit"):
+        case = bingham_poiseuille(dim=2, spacing=0.005, viscous_scheme=scheme)
+        m, s, p = case.model, case.state, case.parameters
+        moving = s.kind == Kind.MOVING
+        # a Bingham profile 20 % short of the steady one: the viscous term is far from zero
+        s.velocity[moving, 0] = 0.8 * analytic_velocity(s.position[moving, 2], p["half_width"],
+                                                        p["body_force"], p["yield_stress"],
+                                                        p["viscosity"])
+        u0 = s.velocity[moving, 0][np.argsort(s.particle_id[moving])]
+        # dt far below the plug's explicit limit (5e-8 s), so forward and backward Euler agree
+        step(s, m, Workspace(m), 1e-8)  # (reorders the particles: compare by id)
+        moving = s.kind == Kind.MOVING
+        out[scheme] = s.velocity[moving, 0][np.argsort(s.particle_id[moving])] - u0
+    body = 1e-8 * m.gravity[0]  # the body force's share of the change
+    viscous = out["implicit"] - body
+    assert np.abs(viscous).max() > 1.0 * body  # the viscous term acts (measured 2.4 x)
+    # measured 3 % (the plug's stiffness dt eta'/(rho l0^2) = 0.02, and the solver tolerance)
+    assert np.abs(out["explicit"] - out["implicit"]).max() < 0.06 * np.abs(viscous).max()
