@@ -28,7 +28,9 @@ class MPSModel:
     erosion: ErosionDeposition = field(default_factory=ErosionDeposition)  # Eq. 23
     # explicit, implicit, or auto: explicit while dt <= D l0^2 / nu'_max, else implicit
     viscous_scheme: str = "auto"
-    viscosity_mean: str = "midpoint"  # pair viscosity eta_ij (physics/viscosity.py)
+    # pair viscosity eta_ij of the pairwise form (physics/viscosity.py; the stress form's pairs
+    # use the harmonic mean)
+    viscosity_mean: str = "midpoint"
     # "stress": the pairs carry the plastic viscosity eta (+ yield_pair_fraction of the rest),
     # the rest of eta' is a particle stress (physics/stress.py; sharp plug edges, measured in
     # docs/rheology.md); "pairwise": all of eta' on the pairs (physics/viscosity.py)
