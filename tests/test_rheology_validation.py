@@ -29,7 +29,7 @@ def test_coulomb_slope_standard(tmp_path):
 
 def test_bingham_poiseuille_standard_resolution(tmp_path):
     # H = 10 l0, 1 s (steady after ~0.3 s), the yield stress as a particle stress (the
-    # validation's standard). Measured at 1.5 s: L2 3.0 %, plug half-width 0.46 l0 narrow.
+    # validation's standard). Measured at 1.5 s: L2 1.7 %, plug half-width 0.45 l0 narrow.
     r = bingham_poiseuille.run(2, tmp_path, end_time=1.0, refine=False, progress=False)
     e = r.errors
     assert r.extra["viscous_form"] == "stress"

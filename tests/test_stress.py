@@ -8,7 +8,7 @@ from snowmps.geometry import lattice_block
 from snowmps.neighbors import NeighborList
 from snowmps.operators import lattice_constants
 from snowmps.physics.rheology import shear_rate
-from snowmps.physics.stress import (gradient_matrices, shear_rate_of, stress_operator,
+from snowmps.physics.stress import (gradient_matrices, near_free_surface, stress_operator,
                                    velocity_gradient)
 from snowmps.physics.viscosity import assemble_viscous
 from snowmps.physics.walls import curvature_weight, wall_gap
@@ -50,7 +50,6 @@ def test_gradient_matrices_reproduce_the_measured_shear_rate():
     mine = np.sqrt(2.0 * (grad[0, 0] ** 2 + grad[1, 1] ** 2 + 2.0 * d_xz**2))
     tensor = velocity_gradient(g, known, vel[rows])
     assert np.allclose(tensor, np.moveaxis(grad, 2, 0), rtol=1e-14, atol=1e-14)
-    assert np.allclose(shear_rate_of(tensor), mine, rtol=1e-12)
     theirs = shear_rate(pos, vel, nb.indptr, nb.indices, moving, re, n0, 2, depth, gap, 6.0,
                         None)[rows]
     assert np.allclose(mine, theirs, rtol=1e-12, atol=1e-12)
@@ -203,3 +202,84 @@ def test_explicit_and_implicit_stress_steps_agree_for_a_small_step():
     assert np.abs(viscous).max() > 1.0 * body  # the viscous term acts (measured 2.4 x)
     # measured 3 % (the plug's stiffness dt eta'/(rho l0^2) = 0.02, and the solver tolerance)
     assert np.abs(out["explicit"] - out["implicit"]).max() < 0.06 * np.abs(viscous).max()
+
+
+def _channel_state(**options):
+    """The Bingham Poiseuille channel (tau0 = 10 Pa, eta = 2 Pa s) ready for yield_operator."""
+    from snowmps.cases.periodic import bingham_poiseuille
+    from snowmps.state import Kind
+    from snowmps.timestep import Workspace, effective_viscosity
+
+    case = bingham_poiseuille(dim=2, spacing=0.005, **options)
+    m, s = case.model, case.state
+    work = Workspace(m)
+    work.prepare(s)
+    moving = s.kind == Kind.MOVING
+    return case, m, s, work, moving, effective_viscosity
+
+
+def test_the_lagged_term_stays_bounded_in_a_rotation():
+    # rigid rotation: sqrt(2 D:D) ~ 0 keeps eta_y at m tau0, but the lagged term's stress is
+    # taken at |grad u| and stays below tau0 (it was 1e5 Pa at omega = 1/s with sqrt(2 D:D))
+    from snowmps.timestep import yield_operator
+
+    case, m, s, work, moving, effective_viscosity = _channel_state()
+    nb = work.neighbors
+    centre = s.position[moving].mean(axis=0)
+    omega = 1.0
+    r = s.position - centre
+    s.velocity[:] = 0.0
+    s.velocity[moving, 0] = -omega * r[moving, 2]
+    s.velocity[moving, 2] = omega * r[moving, 0]
+    gap = wall_gap(s.position, nb.indptr, nb.indices, moving, s.wall_depth, work.period)
+    gdot, eta = effective_viscosity(s, m, nb, moving, gap, work.period)
+    k, k0, c = yield_operator(s, m, work, nb, moving, eta, gap)
+    g, known, rows = gradient_matrices(s.position, s.velocity, *nb.within(m.re_shear_rate),
+                                       moving, re=m.re_shear_rate,
+                                       n0=m.lattice_shear_rate.n0, dim=2,
+                                       wall_depth=s.wall_depth, gap=gap,
+                                       beta_max=m.wall_mirror_beta_max, period=work.period)
+    column_sums = sum(np.abs(gb.T @ np.ones(len(rows))) for gb in g)
+    tau0 = case.parameters["yield_stress"]
+    assert np.abs(eta[moving]).max() > 1000.0  # eta_y at the start of the step is m tau0
+    assert np.all(np.abs(c).max(axis=1) * m.density <= tau0 * column_sums + 1e-9)
+
+
+def test_the_pairs_and_the_particle_stress_share_eta_prime():
+    from snowmps.timestep import pair_viscosity
+
+    case, m, s, work, moving, _ = _channel_state(yield_pair_fraction=0.2)
+    eta0 = m.dynamic_viscosity
+    eta = np.where(moving, np.linspace(eta0, 5000.0, s.size), 0.0)
+    pairs = pair_viscosity(m, eta, moving)
+    particle = (1.0 - m.yield_pair_fraction) * np.maximum(eta - eta0, 0.0)
+    assert np.allclose((pairs + particle)[moving], eta[moving], rtol=1e-14)
+    assert np.all(pairs[~moving] == 0.0)
+
+
+def test_near_free_surface_marks_the_surface_and_its_stencil():
+    pos, moving, depth, nb, gap = _slab(layers=6)
+    top = moving & np.isclose(pos[:, 2], 5.5 * L0)
+    near = near_free_surface(pos, nb.indptr, nb.indices, moving, top, 2.1 * L0, None)
+    z = pos[:, 2]
+    assert np.all(near[top])
+    assert np.all(near[moving & (z > 3.4 * L0)])  # within 2.1 l0 of the top layer
+    assert not near[moving & (z < 3.4 * L0)].any()
+    assert not near[~moving].any()
+
+
+def test_weighted_gram_does_not_depend_on_the_block_count(monkeypatch):
+    import snowmps.physics.stress as stress
+
+    pos, moving, depth, nb, gap = _slab(layers=5, jitter=0.2, seed=7)
+    vel = np.zeros_like(pos)
+    re = 2.1 * L0
+    g, known, rows = gradient_matrices(pos, vel, nb.indptr, nb.indices, moving, re=re,
+                                       n0=lattice_constants(L0, re, 2).n0, dim=2,
+                                       wall_depth=depth, gap=gap, beta_max=6.0)
+    w = np.linspace(0.5, 2.0, len(rows))
+    mats = []
+    for blocks in (1, 3, 64):
+        monkeypatch.setattr(stress, "_blocks", lambda m, b=blocks: min(b, m))
+        mats.append(stress_operator(g, known, w, vel[rows], rho=1.0)[0].toarray())
+    assert np.array_equal(mats[0], mats[1]) and np.array_equal(mats[0], mats[2])

@@ -47,8 +47,8 @@ from .physics.collision import collide
 from .physics.erosion import apply_transitions, transitions
 from .physics.pressure import (assemble_ppe, dynamic_stabilisation, pressure_gradient,
                                source_term)
-from .physics.stress import (gradient_matrices, near_free_surface, shear_rate_of,
-                             stress_operator, velocity_gradient)
+from .physics.stress import (gradient_matrices, near_free_surface, stress_operator,
+                             velocity_gradient)
 from .physics.surface import detect_free_surface
 from .physics.rheology import shear_rate
 from .physics.viscosity import (advance_positions, assemble_viscous, explicit_limit,
@@ -395,7 +395,7 @@ def wall_weight(state, model, nb, moving, gap, period):
     ll = model.lattice_laplacian
     return curvature_weight(state.position, nb.indptr, nb.indices, moving, state.wall_depth, gap,
                             model.wall_mirror_beta_max, model.re_laplacian, ll.n0, ll.lam,
-                            model.dim, period)
+                            model.dim, period, state.volumes)
 
 
 def implicit_viscous_velocity(state, model, work, nb, moving, eta, gap, dt, volume=None,
@@ -445,7 +445,8 @@ def viscous_system(state, model, work, nb, moving, eta, gap, dt, volume=None, we
 def pair_viscosity(model, eta, moving):
     """The particle viscosity the pairs carry with ``viscous_form = "stress"``:
     eta + theta eta_y, theta = ``yield_pair_fraction`` (physics/stress.py: the pairs' share
-    damps the null mode of Eq. 4), with the harmonic pair mean."""
+    damps the null mode of Eq. 4), with the harmonic pair mean. (With a given dilatant k below
+    eta / gdot, eta' < eta and the pairs still carry eta: eta_y is clipped at 0.)"""
     eta0 = model.dynamic_viscosity
     theta = model.yield_pair_fraction
     return np.where(moving, eta0 + theta * np.maximum(eta - eta0, 0.0), 0.0)
@@ -465,8 +466,12 @@ def yield_operator(state, model, work, nb, moving, eta, gap, volume=None):
     share = 1.0 - model.yield_pair_fraction
     eta_yield = share * np.maximum(eta[rows] - eta0, 0.0)
     velocity = state.velocity[rows]
-    gdot_now = shear_rate_of(velocity_gradient(grads, known, velocity))
-    eta_now = model.rheology.viscosity(gdot_now, state.pressure[rows], eta0)
+    # eta_y for the lagged term at |grad u| (Frobenius), not at sqrt(2 D:D): equal in simple
+    # shear, but in a rotation sqrt(2 D:D) ~ 0 would leave eta_y at m tau0 and tau = eta_y grad u
+    # unbounded; so tau <= tau0 (Bingham branch) whatever the flow
+    grad = velocity_gradient(grads, known, velocity)
+    gradient_norm = np.sqrt(np.einsum("iab,iab->i", grad, grad))
+    eta_now = model.rheology.viscosity(gradient_norm, state.pressure[rows], eta0)
     surface = near_free_surface(state.position, *nb.within(model.re_shear_rate), moving,
                                 state.free_surface, model.re_shear_rate, work.period)
     return stress_operator(grads, known, eta_yield, velocity, rho=model.density,

@@ -162,12 +162,6 @@ def velocity_gradient(gradients, known, velocity):
     return out
 
 
-def shear_rate_of(grad):
-    """sqrt(2 D:D) of :func:`velocity_gradient`'s tensors (physics/rheology.shear_rate)."""
-    d = 0.5 * (grad + np.transpose(grad, (0, 2, 1)))
-    return np.sqrt(2.0 * np.einsum("iab,iab->i", d, d))
-
-
 def _transpose(ptr, idx, val, m):
     """CSR transpose of a matrix with several value columns sharing one pattern."""
     order = sp.csr_matrix((np.arange(1, len(idx) + 1, dtype=np.float64), idx, ptr),
@@ -176,15 +170,18 @@ def _transpose(ptr, idx, val, m):
     return order.indptr, order.indices, np.ascontiguousarray(val[perm])
 
 
-N_BLOCKS = 64  # row blocks of the product (each with its own column marker)
+def _blocks(m):
+    """Row blocks of the product, each with its own column marker of m entries: a few per
+    thread (the result does not depend on the count: each row sums in its own fixed order)."""
+    return max(1, min(m, 4 * nb.get_num_threads()))
 
 
 @nb.njit(parallel=True, cache=True)
-def _gram_counts(t_ptr, t_idx, ptr, idx, m):
+def _gram_counts(t_ptr, t_idx, ptr, idx, m, blocks):
     counts = np.zeros(m, dtype=np.int64)
-    for block in nb.prange(N_BLOCKS):
+    for block in nb.prange(blocks):
         marker = np.full(m, -1, dtype=np.int64)
-        for i in range(block * m // N_BLOCKS, (block + 1) * m // N_BLOCKS):
+        for i in range(block * m // blocks, (block + 1) * m // blocks):
             n = 0
             for p in range(t_ptr[i], t_ptr[i + 1]):
                 k = t_idx[p]
@@ -198,11 +195,11 @@ def _gram_counts(t_ptr, t_idx, ptr, idx, m):
 
 
 @nb.njit(parallel=True, cache=True)
-def _gram_fill(t_ptr, t_idx, t_val, ptr, idx, val, w, m, out_ptr, out_idx, out_val):
+def _gram_fill(t_ptr, t_idx, t_val, ptr, idx, val, w, m, blocks, out_ptr, out_idx, out_val):
     dims = val.shape[1]
-    for block in nb.prange(N_BLOCKS):
+    for block in nb.prange(blocks):
         slot = np.full(m, -1, dtype=np.int64)  # where column j sits in the current row
-        for i in range(block * m // N_BLOCKS, (block + 1) * m // N_BLOCKS):
+        for i in range(block * m // blocks, (block + 1) * m // blocks):
             start = out_ptr[i]
             n = 0
             for p in range(t_ptr[i], t_ptr[i + 1]):
@@ -225,13 +222,14 @@ def _gram_fill(t_ptr, t_idx, t_val, ptr, idx, val, w, m, out_ptr, out_idx, out_v
 def _weighted_gram(t_ptr, t_idx, t_val, ptr, idx, val, w, m):
     """sum_b G_b^T diag(w) G_b as CSR, row by row (Gustavson) on all threads; the same bits
     whatever the thread count (a row's sums run in a fixed order)."""
-    counts = _gram_counts(t_ptr, t_idx, ptr, idx, m)
+    blocks = _blocks(m)
+    counts = _gram_counts(t_ptr, t_idx, ptr, idx, m, blocks)
     out_ptr = np.zeros(m + 1, dtype=np.int64)
     np.cumsum(counts, out=out_ptr[1:])
     out_idx = np.empty(out_ptr[-1], dtype=np.int32)
     out_val = np.empty(out_ptr[-1])
-    _gram_fill(t_ptr, t_idx, t_val, ptr, idx, val, np.ascontiguousarray(w), m, out_ptr,
-               out_idx, out_val)
+    _gram_fill(t_ptr, t_idx, t_val, ptr, idx, val, np.ascontiguousarray(w), m, blocks,
+               out_ptr, out_idx, out_val)
     k = sp.csr_matrix((out_val, out_idx, out_ptr), shape=(m, m))
     k.has_sorted_indices = False
     return k
@@ -253,9 +251,9 @@ def stress_operator(gradients, known, eta_yield, velocity, *, rho, eta_yield_now
     are off the lattice (measured on Bingham Poiseuille: layers of the sheared zone pushed by
     +-100 N/m^3 of a 400 N/m^3 body force, which drives the null mode of G). c is evaluated at
     ``velocity`` (the rows' velocities, (m, 3)) with ``eta_yield_now`` (default
-    ``eta_yield``), the yield viscosity at that velocity's own shear rate: then
-    tau_y = eta_y |grad u| stays below tau0 whatever the velocity, and the lagged c is
-    bounded like a body force. (With eta_y of the step's start and a velocity that has moved
+    ``eta_yield``), the yield viscosity at that velocity's own |grad u|: then
+    tau_y = eta_y |grad u| stays below tau0 whatever the velocity (rotation included), and
+    the lagged c is bounded like a body force. (With eta_y of the step's start and a velocity that has moved
     since, eta_y |grad u| is not bounded: a block at rest with eta_y = m tau0 given a shear
     rate by the projection blew up in its first step.) ``eta_yield`` is per matrix row (Pa s).
 
@@ -270,6 +268,10 @@ def stress_operator(gradients, known, eta_yield, velocity, *, rho, eta_yield_now
         now = np.asarray(eta_yield_now, float) / rho
     m = gradients[0].shape[0]
     ptr, idx = gradients[0].indptr, gradients[0].indices  # one pattern for every axis
+    if not all(np.array_equal(g.indptr, ptr) and np.array_equal(g.indices, idx)
+               for g in gradients[1:]):
+        raise ValueError("stress_operator needs gradient matrices with one sparsity pattern "
+                         "(as gradient_matrices builds them)")
     val = np.column_stack([g.data for g in gradients])
     t_ptr, t_idx, t_val = _transpose(ptr, idx, val, m)
     k = _weighted_gram(t_ptr, t_idx, t_val, ptr, idx, val, w, m)
