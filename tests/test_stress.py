@@ -1,5 +1,4 @@
-"""The yield stress as the divergence of a particle stress (physics/stress.py) and the
-curvature weight of mirrored walls (physics/walls.curvature_weight)."""
+"""The yield stress as the divergence of a particle stress (physics/stress.py)."""
 
 import numpy as np
 import pytest
@@ -10,8 +9,7 @@ from snowmps.operators import lattice_constants
 from snowmps.physics.rheology import shear_rate
 from snowmps.physics.stress import (gradient_matrices, near_free_surface, stress_operator,
                                    velocity_gradient)
-from snowmps.physics.viscosity import assemble_viscous
-from snowmps.physics.walls import curvature_weight, wall_gap
+from snowmps.physics.walls import wall_gap
 
 L0 = 0.01
 
@@ -108,44 +106,8 @@ def test_stress_divergence_is_exact_for_a_linear_stress_on_the_lattice():
     assert np.allclose(force[interior], 2.0 * eta_y / rho, rtol=1e-9)
 
 
-def test_curvature_weight_makes_the_wall_layers_exact_for_a_parabola():
-    pos, moving, depth, nb, gap = _slab(layers=10, depth_layers=4)
-    re, dim = 3.1 * L0, 2
-    lc = lattice_constants(L0, re, dim)
-    s = curvature_weight(pos, nb.indptr, nb.indices, moving, depth, gap, 6.0, re, lc.n0,
-                         lc.lam, dim, None)
-    x, z = pos[:, 0], pos[:, 2]
-    mid = (x > 3.2 * L0) & (x < 8.8 * L0)  # full wall stencils below (the strip has ends)
-    first, second = mid & np.isclose(z, 0.5 * L0), mid & np.isclose(z, 1.5 * L0)
-    assert s[first] == pytest.approx(0.680, abs=1e-3)  # the values in physics/walls.py
-    assert s[second] == pytest.approx(0.928, abs=1e-3)
-    assert np.all(s[~moving] == 1.0) and np.all(s[moving & (z > 4 * L0)] == 1.0)
-    # the viscous force of u = a z + b z^2 (no slip at z = 0) is eta 2b in every layer
-    a_coef, b_coef, eta, rho, dt = 2.0, -150.0, 3.0, 1000.0, 1e-3
-    vel = np.zeros_like(pos)
-    vel[moving, 0] = a_coef * z[moving] + b_coef * z[moving] ** 2
-    for weight, tol in ((None, None), (s, 0.01)):
-        a, rhs, rows = assemble_viscous(pos, vel, nb.indptr, nb.indices, moving,
-                                        np.where(moving, eta, 0.0), rho=rho, gravity=np.zeros(3),
-                                        dt=dt, re_lap=re, n0_lap=lc.n0, lam=lc.lam, dim=dim,
-                                        wall_depth=depth, gap=gap, beta_max=6.0,
-                                        row_weight=weight)
-        sw = np.ones(len(rows)) if weight is None else weight[rows]
-        force = -(a @ vel[rows, 0] - rhs[:, 0]) / (dt * sw) * rho
-        exact = 2.0 * b_coef * eta
-        zr = z[rows]
-        inside = mid[rows] & (zr < 6 * L0)  # (and away from the strip's top)
-        near = inside & (zr < 2 * L0)
-        if tol is None:  # the plain mirror sees 68 % of the curvature in the first layer
-            assert force[inside & (zr < L0)] == pytest.approx(0.680 * exact, rel=0.01)
-        else:
-            assert np.allclose(force[near], exact, rtol=tol)
-            assert np.allclose(force[inside], exact, rtol=tol)
-
-
 @pytest.mark.parametrize("field, value, words", [
     ("viscous_form", "tensor", "viscous_form must be one of"),
-    ("wall_curvature", "yes", "wall_curvature must be true or false"),
 ])
 def test_bad_viscous_options_name_the_field(field, value, words):
     from snowmps.model import MPSModel

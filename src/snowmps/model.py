@@ -40,9 +40,6 @@ class MPSModel:
     yield_pair_fraction: float = 0.05
     # mirrored no-slip walls (Morris et al. 1997): cap of beta = 1 + d_wall / d_fluid; 1 = off
     wall_mirror_beta_max: float = 6.0
-    # the viscous term of particles near a mirrored wall divided by the share of a wall-normal
-    # profile's curvature the mirror lets Eq. 5 see (physics/walls.curvature_weight)
-    wall_curvature: bool = False
     viscous_solver: str = "jacobi-cg"  # measured faster than amg-cg (docs/performance.md)
     viscous_rtol: float = 1e-8
     gravity: tuple = (0.0, 0.0, -9.81)  # m/s^2
@@ -115,9 +112,6 @@ class MPSModel:
         if not 0.0 <= self.yield_pair_fraction <= 1.0:
             raise ValueError("yield_pair_fraction must be in [0, 1] (0: all of eta' - eta as a "
                              f"particle stress), got {self.yield_pair_fraction}")
-        if self.wall_curvature not in (True, False):
-            raise ValueError(f"wall_curvature must be true or false, got {self.wall_curvature!r}")
-        object.__setattr__(self, "wall_curvature", bool(self.wall_curvature))
         if self.wall_refinement not in (1, 2):
             raise ValueError("wall_refinement must be 1 (plain walls, Fig. 2) or 2 (face layer "
                              f"at l0/2 against leakage, Fig. 3), got {self.wall_refinement!r}")

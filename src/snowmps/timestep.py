@@ -53,7 +53,7 @@ from .physics.surface import detect_free_surface
 from .physics.rheology import shear_rate
 from .physics.viscosity import (advance_positions, assemble_viscous, explicit_limit,
                                 predict_velocity)
-from .physics.walls import curvature_weight, wall_gap
+from .physics.walls import wall_gap
 from .solvers.linear import PressureSolver, SolveInfo
 from .state import Kind, ParticleState
 
@@ -185,7 +185,6 @@ def step(state: ParticleState, model: MPSModel, work: Workspace, dt: float) -> S
     gap = wall_gap(state.position, nb.indptr, nb.indices, moving, state.wall_depth, period)
     gdot, eta = effective_viscosity(state, model, nb, moving, gap, period, volume)
     state.shear_rate, state.viscosity = gdot, eta
-    weight = wall_weight(state, model, nb, moving, gap, period)
     lap("rheology")
     viscous = None
     implicit = _use_implicit(model, dt, eta, moving)
@@ -200,14 +199,11 @@ def step(state: ParticleState, model: MPSModel, work: Workspace, dt: float) -> S
                                   model.re_laplacian, ll.n0, ll.lam, d,
                                   model.viscosity_mean == "midpoint" and not stress, gdot,
                                   state.pressure, model.law_parameters, state.wall_depth, gap,
-                                  model.wall_mirror_beta_max, period, volume, weight)
+                                  model.wall_mirror_beta_max, period, volume)
         if stress:  # the particle-stress part of eta' (physics/stress.py)
             k, k0, c = yield_operator(state, model, work, nb, moving, eta, gap, volume)
             rows = np.flatnonzero(moving)
-            force = k @ state.velocity[rows] + k0 - c
-            if weight is not None:
-                force /= weight[rows, None]
-            u_star[rows] -= dt * force
+            u_star[rows] -= dt * (k @ state.velocity[rows] + k0 - c)
     r_star = advance_positions(state.position, u_star, moving, dt)
     if periodic:
         wrap_positions(r_star, work.lo, period, moving)
@@ -284,7 +280,7 @@ def step(state: ParticleState, model: MPSModel, work: Workspace, dt: float) -> S
             eta[~moving] = 0.0
             state.viscosity = eta
         u_new, viscous = implicit_viscous_velocity(state, model, work, nb, moving, eta, gap, dt,
-                                                   volume, weight)
+                                                   volume)
         # the viscous change of velocity also moves the particles: r = r^m + u^(m+1) dt
         state.position = advance_positions(state.position, u_new - state.velocity, moving, dt)
         if periodic:
@@ -387,23 +383,11 @@ def _use_implicit(model: MPSModel, dt: float, eta: np.ndarray, moving: np.ndarra
     return dt > explicit_limit(eta_max, model.density, model.spacing, model.diffusion_number)
 
 
-def wall_weight(state, model, nb, moving, gap, period):
-    """The row weights s_i of ``MPSModel.wall_curvature`` (physics/walls.curvature_weight), or
-    None when it is off."""
-    if not model.wall_curvature:
-        return None
-    ll = model.lattice_laplacian
-    return curvature_weight(state.position, nb.indptr, nb.indices, moving, state.wall_depth, gap,
-                            model.wall_mirror_beta_max, model.re_laplacian, ll.n0, ll.lam,
-                            model.dim, period, state.volumes)
-
-
-def implicit_viscous_velocity(state, model, work, nb, moving, eta, gap, dt, volume=None,
-                              weight=None):
+def implicit_viscous_velocity(state, model, work, nb, moving, eta, gap, dt, volume=None):
     """Backward-Euler viscous step on the projected velocity (no body force: gravity went in
     before the projection): one SPD system, solved for each velocity component with the
     current velocity as the first guess. Returns (u, SolveInfo summed over components)."""
-    a, rhs, rows = viscous_system(state, model, work, nb, moving, eta, gap, dt, volume, weight)
+    a, rhs, rows = viscous_system(state, model, work, nb, moving, eta, gap, dt, volume)
     u_star = state.velocity.copy()
     total = SolveInfo(0, 0.0, True, 0.0, 0.0, False)
     components = (0, 2) if model.dim == 2 else (0, 1, 2)
@@ -417,11 +401,10 @@ def implicit_viscous_velocity(state, model, work, nb, moving, eta, gap, dt, volu
     return u_star, total
 
 
-def viscous_system(state, model, work, nb, moving, eta, gap, dt, volume=None, weight=None):
+def viscous_system(state, model, work, nb, moving, eta, gap, dt, volume=None):
     """(A, rhs, rows) of the backward-Euler viscous step (physics/viscosity.assemble_viscous);
     with the particle stress (``model.particle_stress``) the pairs carry eta + theta eta_y only
-    (pair_viscosity) and dt K of physics/stress.py the rest of eta'. ``weight``: the rows' s_i
-    (wall_weight); the whole viscous term of row i is divided by s_i, so A stays symmetric."""
+    (pair_viscosity) and dt K of physics/stress.py the rest of eta'."""
     ll = model.lattice_laplacian
     stress = model.particle_stress
     pair_eta = pair_viscosity(model, eta, moving) if stress else eta
@@ -434,7 +417,7 @@ def viscous_system(state, model, work, nb, moving, eta, gap, dt, volume=None, we
                                     shear_rate=state.shear_rate, pressure=state.pressure,
                                     law=model.law_parameters, wall_depth=state.wall_depth, gap=gap,
                                     beta_max=model.wall_mirror_beta_max, period=work.period,
-                                    volume=volume, row_weight=weight)
+                                    volume=volume)
     if stress:
         k, k0, c = yield_operator(state, model, work, nb, moving, eta, gap, volume)
         a = (a + dt * k).tocsr()

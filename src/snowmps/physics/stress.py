@@ -33,26 +33,8 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..operators import as_period, displacement, share, weight
+from .viscosity import moving_row_counts
 from .walls import wall_factor
-
-
-@nb.njit(parallel=True, cache=True)
-def _gradient_row_counts(position, indptr, indices, moving, index, re, period):
-    n = position.shape[0]
-    counts = np.zeros(n, dtype=np.int64)
-    rows_on = np.flatnonzero(moving)  # balanced threads (see operators.py)
-    for slot in nb.prange(rows_on.shape[0]):
-        i = rows_on[slot]
-        c = 1
-        for k in range(indptr[i], indptr[i + 1]):
-            j = indices[k]
-            if not moving[j]:
-                continue
-            dx, dy, dz = displacement(position, i, j, period)
-            if np.sqrt(dx * dx + dy * dy + dz * dz) < re:  # the test of _gradient_fill
-                c += 1
-        counts[index[i]] = c
-    return counts
 
 
 @nb.njit(parallel=True, cache=True)
@@ -134,7 +116,7 @@ def gradient_matrices(position, velocity, indptr, indices, moving, *, re, n0, di
     index = np.full(len(moving), -1, dtype=np.int64)
     index[rows] = np.arange(len(rows))
     m = len(rows)
-    counts = _gradient_row_counts(position, indptr, indices, moving, index, re, period)
+    counts = moving_row_counts(position, indptr, indices, moving, index, re, period)
     g_ptr = np.zeros(m + 1, dtype=np.int64)
     np.cumsum(counts[:m], out=g_ptr[1:])
     g_idx = np.empty(g_ptr[-1], dtype=np.int32)

@@ -63,11 +63,10 @@ def _pair_viscosity(eta, i, j, moving_j, midpoint, gdot, pressure, law):
 @nb.njit(parallel=True, cache=True)
 def predict_velocity(position, velocity, indptr, indices, moving, eta, rho, gravity, dt,
                      re_lap, n0_lap, lam, dim, midpoint, gdot, pressure, law, wall_depth, gap,
-                     beta_max, period, volume=None, row_weight=None):
+                     beta_max, period, volume=None):
     """Explicit Eq. 10 with a per-particle viscosity eta (Pa s) and the pair viscosity of
     ``midpoint`` (else harmonic; gdot, pressure, law as in physics/rheology.py); returns u*
-    (rows of fixed particles keep their velocity). ``row_weight`` s_i divides particle i's
-    viscous term (physics/walls.curvature_weight; None: 1)."""
+    (rows of fixed particles keep their velocity)."""
     out = velocity.copy()
     coef = 2.0 * dim / (lam * n0_lap * rho)
     rows_on = np.flatnonzero(moving)  # balanced threads (see operators.py)
@@ -88,15 +87,17 @@ def predict_velocity(position, velocity, indptr, indices, moving, eta, rho, grav
                     lx += (velocity[j, 0] - b * velocity[i, 0]) * f
                     ly += (velocity[j, 1] - b * velocity[i, 1]) * f
                     lz += (velocity[j, 2] - b * velocity[i, 2]) * f
-        c = coef if row_weight is None else coef / row_weight[i]
-        out[i, 0] = velocity[i, 0] + (c * lx + gravity[0]) * dt
-        out[i, 1] = velocity[i, 1] + (c * ly + gravity[1]) * dt
-        out[i, 2] = velocity[i, 2] + (c * lz + gravity[2]) * dt
+        out[i, 0] = velocity[i, 0] + (coef * lx + gravity[0]) * dt
+        out[i, 1] = velocity[i, 1] + (coef * ly + gravity[1]) * dt
+        out[i, 2] = velocity[i, 2] + (coef * lz + gravity[2]) * dt
     return out
 
 
 @nb.njit(parallel=True, cache=True)
-def _viscous_row_counts(position, indptr, indices, moving, index, re_lap, period):
+def moving_row_counts(position, indptr, indices, moving, index, re, period):
+    """Entries per row of a matrix over the moving particles that couples each to its moving
+    neighbours closer than ``re`` (plus the diagonal), at ``index[i]``: the viscous system
+    here and the gradient matrices of physics/stress.py. The distance test is the fills'."""
     n = position.shape[0]
     counts = np.zeros(n, dtype=np.int64)
     rows_on = np.flatnonzero(moving)  # balanced threads (see operators.py)
@@ -108,7 +109,7 @@ def _viscous_row_counts(position, indptr, indices, moving, index, re_lap, period
             if not moving[j]:
                 continue
             dx, dy, dz = displacement(position, i, j, period)
-            if np.sqrt(dx * dx + dy * dy + dz * dz) < re_lap:  # the test of _viscous_fill
+            if np.sqrt(dx * dx + dy * dy + dz * dz) < re:
                 c += 1
         counts[index[i]] = c
     return counts
@@ -117,18 +118,17 @@ def _viscous_row_counts(position, indptr, indices, moving, index, re_lap, period
 @nb.njit(parallel=True, cache=True)
 def _viscous_fill(position, velocity, indptr, indices, moving, index, eta, scale, gravity, dt,
                   re_lap, midpoint, gdot, pressure, law, wall_depth, gap, beta_max, period,
-                  a_ptr, a_idx, a_val, rhs, volume, row_weight):
+                  a_ptr, a_idx, a_val, rhs, volume):
     rows_on = np.flatnonzero(moving)  # balanced threads (see operators.py)
     for slot in nb.prange(rows_on.shape[0]):
         i = rows_on[slot]
         row = index[i]
         p = a_ptr[row]
         q = p + 1
-        s = row_weight[i]  # row i multiplied by s_i: symmetric whatever s
-        diag = s
-        bx = s * (velocity[i, 0] + dt * gravity[0])
-        by = s * (velocity[i, 1] + dt * gravity[1])
-        bz = s * (velocity[i, 2] + dt * gravity[2])
+        diag = 1.0
+        bx = velocity[i, 0] + dt * gravity[0]
+        by = velocity[i, 1] + dt * gravity[1]
+        bz = velocity[i, 2] + dt * gravity[2]
         for k in range(indptr[i], indptr[i + 1]):
             j = indices[k]
             dx, dy, dz = displacement(position, i, j, period)
@@ -158,15 +158,14 @@ def _viscous_fill(position, velocity, indptr, indices, moving, index, eta, scale
 def assemble_viscous(position, velocity, indptr, indices, moving, eta, *, rho, gravity, dt,
                      re_lap, n0_lap, lam, dim, pair_mean="harmonic", shear_rate=None,
                      pressure=None, law=None, wall_depth=None, gap=None, beta_max=1.0,
-                     period=None, volume=None, row_weight=None):
+                     period=None, volume=None):
     """Backward-Euler viscous system over the moving particles (``pair_mean`` "midpoint"
     needs the particles' shear rate and pressure and the law's parameters).
 
-    Row i: s_i u*_i + dt/rho * 2d/(lambda n0) sum_j eta_ij w_ij (u*_i - u*_j)
-    = s_i (u_i + dt g), with fixed neighbours' velocities moved to the right-hand side and s_i
-    the ``row_weight`` (physics/walls.curvature_weight; None: 1), i.e. the viscous term of
-    row i divided by s_i. Returns (A, rhs, rows): A is CSR (symmetric, strictly diagonally
-    dominant, so SPD), rhs is (m, 3), rows the particle indices of the matrix rows.
+    Row i: u*_i + dt/rho * 2d/(lambda n0) sum_j eta_ij w_ij (u*_i - u*_j) = u_i + dt g, with
+    fixed neighbours' velocities moved to the right-hand side. Returns (A, rhs, rows): A is
+    CSR (symmetric, strictly diagonally dominant, so SPD), rhs is (m, 3), rows the particle
+    indices of the matrix rows.
     """
     period = as_period(period)
     n = len(moving)
@@ -184,18 +183,16 @@ def assemble_viscous(position, velocity, indptr, indices, moving, eta, *, rho, g
     index = np.full(len(moving), -1, dtype=np.int64)
     index[rows] = np.arange(len(rows))
     m = len(rows)
-    counts = _viscous_row_counts(position, indptr, indices, moving, index, re_lap, period)
+    counts = moving_row_counts(position, indptr, indices, moving, index, re_lap, period)
     a_ptr = np.zeros(m + 1, dtype=np.int64)
     np.cumsum(counts[:m], out=a_ptr[1:])
     a_idx = np.empty(a_ptr[-1], dtype=np.int32)
     a_val = np.empty(a_ptr[-1])
     rhs = np.empty((m, 3))
     scale = dt * 2.0 * dim / (lam * n0_lap * rho)
-    row_weight = np.ones(n) if row_weight is None else row_weight
     _viscous_fill(position, velocity, indptr, indices, moving, index, eta, scale,
                   np.asarray(gravity, float), dt, re_lap, midpoint, gdot, pressure, law,
-                  wall_depth, gap, float(beta_max), period, a_ptr, a_idx, a_val, rhs, volume,
-                  row_weight)
+                  wall_depth, gap, float(beta_max), period, a_ptr, a_idx, a_val, rhs, volume)
     a = sp.csr_matrix((a_val, a_idx, a_ptr), shape=(m, m))
     a.has_sorted_indices = False
     return a, rhs, rows

@@ -17,7 +17,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from ..operators import displacement, share
+from ..operators import displacement
 
 
 @nb.njit(inline="always")
@@ -50,42 +50,3 @@ def wall_gap(position, indptr, indices, rows, wall_depth, period):
         out[i] = best
     return out
 
-
-@nb.njit(parallel=True, cache=True)
-def curvature_weight(position, indptr, indices, rows, wall_depth, gap, beta_max, re_lap,
-                     n0_lap, lam, dim, period, volume=None):
-    """s_i = 1 - c_i: how much of the curvature of a wall-normal profile the Laplacian of Eq. 5
-    sees at particle i with mirrored wall velocities (1 without wall neighbours).
-
-    The mirror u_j = (1 - beta) u_i extends u = a z + b z^2 (z from the wall face) linearly:
-    at depth d~_j = (beta - 1) d_i it gives -a d~_j - b d_i d~_j instead of -a d~_j + b d~_j^2.
-    The Laplacian at i then reads 2b (1 - c_i) with
-    c_i = (2d / (lambda n0)) sum_walls w_ij d~_j (d_i + d~_j) / 2 (measured on the lattice at
-    r_e,lap = 3.1 l0: 0.32 in the first layer, 0.07 in the second). Dividing the viscous term
-    of row i by s_i makes it exact for quadratic profiles with no slip at a flat wall, as a
-    quadratic extension of the velocity would (``MPSModel.wall_curvature``). Only Eq. 5's
-    pairs: the particle stress of physics/stress.py (radius r_e,shear) has another wall deficit,
-    which this weight does not make exact (0.44 -> 0.64 of a parabola's force in the first
-    layer)."""
-    n = position.shape[0]
-    out = np.ones(n)
-    coef = dim / (lam * n0_lap)  # (2d / (lambda n0)) / 2
-    rows_on = np.flatnonzero(rows)  # balanced threads (see operators.py)
-    for slot in nb.prange(rows_on.shape[0]):
-        i = rows_on[slot]
-        d_i = gap[i]
-        if not d_i < np.inf:
-            continue
-        c = 0.0
-        for k in range(indptr[i], indptr[i + 1]):
-            j = indices[k]
-            if wall_depth[j] <= 0.0:
-                continue
-            dx, dy, dz = displacement(position, i, j, period)
-            r = np.sqrt(dx * dx + dy * dy + dz * dz)
-            if r >= re_lap:
-                continue
-            depth = (wall_factor(d_i, wall_depth[j], beta_max) - 1.0) * d_i
-            c += (re_lap / r - 1.0) * share(volume, j) * depth * (d_i + depth)
-        out[i] = 1.0 - min(coef * c, 0.5)  # (c <= 0.35 on lattices; the cap keeps s_i > 0)
-    return out

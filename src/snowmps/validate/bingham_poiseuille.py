@@ -24,10 +24,6 @@ from ..simulation import Simulation
 from .common import ValidationResult, layer_means, save_figure, write_result, write_table
 
 STANDARD = dict(spacing=0.005, half_width=0.05, end_time=1.5)
-# The standard configuration's discretisation, pinned: the yield part of eta' as a particle
-# stress (physics/stress.py, the model default). With viscous_form="pairwise" the plug edge
-# is smeared 2.3 l0 into the plug (docs/validation.md).
-STANDARD_MODEL = dict(viscous_form="stress")
 PLUG_SHEAR_FRACTION = 0.01
 
 
@@ -60,7 +56,6 @@ def plug_half_width(z, stress, tau0):
 
 
 def _run_one(dim, out_dir, spacing, end_time, average_fraction, progress, **model_options):
-    model_options = {**STANDARD_MODEL, **model_options}
     case = bingham_poiseuille(dim=dim, spacing=spacing, half_width=STANDARD["half_width"],
                               end_time=end_time, **model_options)
     p = case.parameters
