@@ -170,3 +170,15 @@ def test_rows_stay_while_the_hierarchy_is_kept():
     w.solver.invalidate()
     step(s, m, w, 1e-3)
     assert w._ppe_rows is not first
+
+
+def test_a_solve_reports_converged_when_its_true_residual_is_within_the_tolerance():
+    """CG stops on its recursive residual, which can end just below rtol while the true
+    residual is just above it; the solver restarts from there instead of reporting a failed
+    solve. This 2D still-tank system at rtol 1e-13 is such a case (true residual 1.17e-13
+    after the first CG run); runs stopped on it with messages like 'residual 1.00e-08'."""
+    (a, b, _rows, _), _ = _system(hydrostatic(dim=2, spacing=0.02, height=0.5, width=0.5))
+    x, info = PressureSolver("amg-cg", rtol=1e-13).solve(a, b, np.zeros_like(b))
+    true = np.linalg.norm(b - a @ x) / np.linalg.norm(b)
+    assert info.converged and info.residual <= 1e-13
+    assert true == pytest.approx(info.residual, rel=1e-6)

@@ -218,7 +218,14 @@ class PressureSolver:
         else:
             op = spla.LinearOperator(a.shape, matvec=product, dtype=np.float64)
             m = spla.LinearOperator(a.shape, matvec=self._cycle, dtype=np.float64)
-        x, _info = spla.cg(op, b, x0=x0, rtol=self.rtol, atol=0.0, maxiter=self.maxiter, M=m,
-                           callback=_count)
-        res = float(np.linalg.norm(b - product(x))) / bnorm  # the same bits as a @ x
+        x = x0
+        for _restart in range(3):
+            x, _info = spla.cg(op, b, x0=x, rtol=self.rtol, atol=0.0,
+                               maxiter=self.maxiter - count[0], M=m, callback=_count)
+            res = float(np.linalg.norm(b - product(x))) / bnorm  # the same bits as a @ x
+            # CG stops on its recursive residual, which can sit just below the tolerance
+            # while the true one is just above it (measured: 1.00e-8 against rtol 1e-8):
+            # restart from x rather than report a converged solve as failed
+            if res <= self.rtol or count[0] >= self.maxiter:
+                break
         return x, count[0], res, time.perf_counter() - t0
