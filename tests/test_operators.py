@@ -5,8 +5,8 @@ import pytest
 
 from snowmps.geometry import lattice_block
 from snowmps.neighbors import build_neighbor_csr
-from snowmps.operators import (divergence, gradient, laplacian, lattice_constants,
-                               number_density, weight)
+from snowmps.operators import (corrected_gradient, divergence, gradient, laplacian,
+                               lattice_constants, number_density, weight)
 
 
 def brute_number_density(pos, re):
@@ -199,3 +199,67 @@ def test_laplacian_of_quadratic_in_z_is_exact_at_the_periodic_ends(dim):
     if dim == 3:
         away_d &= (pos[:, 1] > 2.1 * l0) & (pos[:, 1] < hi[1] - 2.1 * l0)
     np.testing.assert_allclose(div[away_d], 1.0, rtol=1e-10)
+
+
+def _corrected(dim, pos, phi, flags, re, l0):
+    n0 = lattice_constants(l0, re, dim).n0
+    ip, ix = build_neighbor_csr(pos, re)
+    everyone = np.ones(len(pos), bool)
+    return corrected_gradient(pos, phi, ip, ix, everyone, flags, everyone, re, n0, dim)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_corrected_gradient_is_exact_for_a_linear_field_everywhere(dim, rng):
+    """The gradient correction makes Eq. 4 exact for linear fields in truncated
+    neighbourhoods too (the block's faces and corners), and on disordered particles."""
+    pos, inner, l0 = _lattice(dim)
+    pos = pos + rng.uniform(-0.1, 0.1, pos.shape) * l0 * np.array([1, dim == 3, 1])
+    re = 2.1 * l0
+    a = np.array([1.5, -0.7 if dim == 3 else 0.0, 2.5])
+    phi = pos @ a + 3.0
+    everyone = np.ones(len(pos), bool)
+    g = _corrected(dim, pos, phi, everyone, re, l0)
+    np.testing.assert_allclose(g, np.broadcast_to(a, g.shape), atol=1e-9)
+    # and plain Eq. 4 is not exact there: at the faces it misses a large part
+    n0 = lattice_constants(l0, re, dim).n0
+    ip, ix = build_neighbor_csr(pos, re)
+    plain = gradient(pos, phi, ip, ix, everyone, everyone, re, n0, dim)
+    assert np.abs(plain[~inner] - a).max() > 0.3 * np.abs(a).max()
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_corrected_gradient_is_eq4_where_not_flagged_and_on_a_full_lattice(dim):
+    pos, inner, l0 = _lattice(dim)
+    re = 2.1 * l0
+    n0 = lattice_constants(l0, re, dim).n0
+    phi = np.sin(pos[:, 0] / (3 * l0)) + pos[:, 2] ** 2 / l0
+    ip, ix = build_neighbor_csr(pos, re)
+    everyone = np.ones(len(pos), bool)
+    plain = gradient(pos, phi, ip, ix, everyone, everyone, re, n0, dim)
+    np.testing.assert_array_equal(_corrected(dim, pos, phi, ~everyone, re, l0), plain)
+    full = _corrected(dim, pos, phi, everyone, re, l0)
+    # on the full lattice the moment matrix is (n0/d) I: the correction is Eq. 4 itself
+    np.testing.assert_allclose(full[inner], plain[inner], rtol=1e-12, atol=1e-9)
+
+
+def test_eq4_holds_a_surface_particle_by_half_its_weight_and_pushes_it_off_sideways():
+    """Top row of a still square lattice, r_e = 2.1 l0, p = rho g depth with p = 0 at the top
+    row: Eq. 4 gives half of rho g there, and a particle shifted sideways by 0.05 l0 is pushed
+    further along its shift; the corrected gradient gives rho g straight down."""
+    l0 = 0.01
+    pos = lattice_block([0, 0, 0], [12 * l0, 0, 8 * l0], l0, 2)
+    re = 2.1 * l0
+    top = np.isclose(pos[:, 2], pos[:, 2].max())
+    probe = int(np.flatnonzero(top & np.isclose(pos[:, 0], 6.5 * l0))[0])
+    pos[probe, 0] += 0.05 * l0
+    rho_g = 9810.0
+    p = rho_g * (pos[:, 2].max() - pos[:, 2])
+    p[top] = 0.0
+    n0 = lattice_constants(l0, re, 2).n0
+    ip, ix = build_neighbor_csr(pos, re)
+    everyone = np.ones(len(pos), bool)
+    plain = gradient(pos, p, ip, ix, everyone, everyone, re, n0, 2)[probe]
+    fixed = _corrected(2, pos, p, top, re, l0)[probe]
+    assert -plain[2] / rho_g == pytest.approx(0.5, abs=0.06)
+    assert -plain[0] / rho_g > 0.004  # the force -grad p points along the shift (+x)
+    np.testing.assert_allclose(fixed, [0.0, 0.0, -rho_g], atol=1e-6 * rho_g)

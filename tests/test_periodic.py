@@ -139,7 +139,7 @@ def _all_kernels(pos, kind, vel, phi, period, l0):
     out["dr_coll"] = r_c - pos
     out["ds"] = dynamic_stabilisation(pos, vel, ip, ix, moving, l0, 0.5, 1e-3, period)
     out["pmin"] = local_minimum_pressure(pos, phi, ip, ix, has_p, re, period)
-    for name in ("plain", "koshizuka-oka"):
+    for name in ("plain", "koshizuka-oka", "corrected"):
         out[f"gradp-{name}"] = pressure_gradient(name, pos, phi, ip, ix, moving, has_p, re,
                                                  ld.n0, 2, period)
     out["source"] = source_term("tanaka-masunaga", position=pos, velocity=vel,

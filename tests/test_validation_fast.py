@@ -7,6 +7,7 @@ resolution (stated per test) — each is a regression bound, not the physics cri
 
 import json
 
+import numpy as np
 import pytest
 
 from snowmps.validate import dam_break, hydrostatic
@@ -22,6 +23,27 @@ def test_hydrostatic_2d_coarse(tmp_path):
     assert e["max_rise_l0"] < 0.5
     assert (tmp_path / "hydrostatic-2d.png").stat().st_size > 10_000
     assert json.loads((tmp_path / "result.json").read_text())["name"] == "hydrostatic-2d"
+
+
+def test_corrected_gradient_puts_the_pressure_datum_at_the_surface_particles(tmp_path):
+    """The option of docs/validation.md, "Gradient correction". Plain Eq. 4 holds the top row
+    by half its weight, and the row below is compressed until its pressure makes up the rest:
+    1.44 rho g l0 at the second layer (1.5 would be hydrostatic from the true surface, l0/2
+    above the top row's centres). With the corrected gradient the top row is held by rho g
+    and the layers sit at 1.04, 2.03, 3.04 rho g l0: the datum is the top row's centres, so
+    the floor pressure is about rho g l0/2 lower (measured -4.5 % against -2.2 % here)."""
+    rho_g_l0 = 1000.0 * 9.81 * 0.025
+    layers = {}
+    for name in ("plain", "corrected"):
+        out = tmp_path / name
+        r = hydrostatic.run(2, out, spacing=0.025, end_time=1.0, progress=False,
+                            pressure_gradient=name)
+        assert r.errors["leaked_particles"] == 0 and r.errors["max_rise_l0"] < 0.1
+        profile = np.loadtxt(out / "profile.csv", delimiter=",", skiprows=1)
+        layers[name] = profile[::-1, 1][1:4] / rho_g_l0
+    np.testing.assert_allclose(layers["corrected"], [1.0, 2.0, 3.0], atol=0.06)
+    assert layers["plain"][0] == pytest.approx(1.44, abs=0.06)
+    assert (layers["plain"] - layers["corrected"] > 0.3).all()
 
 
 def test_hydrostatic_3d_coarse(tmp_path):

@@ -51,7 +51,7 @@ class MPSModel:
     source_term: str = "tanaka-masunaga"
     source_relaxation: float = 0.01  # gamma (tanaka-masunaga) or alpha (koshizuka-oka)
     compressibility: float = 0.0  # kappa, 1/Pa (Ikeda et al. 2001); 0 = incompressible
-    pressure_gradient: str = "plain"  # Eq. 4 as printed, or "koshizuka-oka" (p_min)
+    pressure_gradient: str = "plain"  # Eq. 4 as printed, "koshizuka-oka" (p_min), "corrected"
     # Dynamic stabilisation (Tsuruta, Khayyer & Gotoh 2013), physics/pressure.py: pairs closer
     # than this distance (in l0; 0 = off) are pushed apart, momentum-conserving. Needed with
     # pressure_gradient="plain"; 1.0 with ds_relaxation 0.15 keeps a still tank still (4 s).

@@ -211,6 +211,71 @@ def gradient_from(position, phi, phi_ref, indptr, indices, rows, contributes, re
     return out
 
 
+@nb.njit(parallel=True, cache=True)
+def corrected_gradient(position, phi, indptr, indices, rows, corrected, contributes, re, n0,
+                       dim, period=None, volume=None, min_condition=0.05):
+    """Eq. 4, made exact for linear fields at the particles flagged ``corrected``.
+
+    There the sum of Eq. 4 is multiplied by the inverse of the particle's own moment matrix,
+    grad phi_i = M_i^-1 sum_j (phi_j - phi_i) r_ij/|r_ij|^2 w_ij with
+    M_i = sum_j r_ij r_ij^T/|r_ij|^2 w_ij (the gradient correction of Randles & Libersky 1996,
+    in MPS Khayyer & Gotoh 2011). On a full lattice M_i = (n0/d) I, so the correction is Eq. 4
+    itself; in a truncated neighbourhood (a free surface) Eq. 4 is not even consistent: at the
+    top row of a still square lattice it gives half of rho g. Where M_i is close to singular
+    (a particle with neighbours on a line: the ratio of its smallest to its mean eigenvalue
+    below ``min_condition``), and at particles not flagged, Eq. 4 is used unchanged. In 2D
+    (the x-z plane) the y axis is left out of M_i.
+    """
+    n = position.shape[0]
+    out = np.zeros((n, 3))
+    rows_on = np.flatnonzero(rows)  # balanced threads (see operators.py)
+    for slot in nb.prange(rows_on.shape[0]):
+        i = rows_on[slot]
+        g = np.zeros(3)
+        m = np.zeros((3, 3))
+        for k in range(indptr[i], indptr[i + 1]):
+            j = indices[k]
+            if not contributes[j]:
+                continue
+            dx, dy, dz = displacement(position, i, j, period)
+            r2 = dx * dx + dy * dy + dz * dz
+            r = np.sqrt(r2)
+            if r < re:
+                # the same arithmetic as gradient_from: unflagged rows are Eq. 4 to the bit
+                f = (phi[j] - phi[i]) * weight(r, re) * share(volume, j) / r2
+                w = weight(r, re) * share(volume, j) / r2
+                g[0] += f * dx
+                g[1] += f * dy
+                g[2] += f * dz
+                if corrected[i]:
+                    e = (dx, dy, dz)
+                    for a in range(3):
+                        for b in range(3):
+                            m[a, b] += w * e[a] * e[b]
+        use = False
+        if corrected[i]:
+            if dim == 2:
+                m[1, :] = 0.0
+                m[:, 1] = 0.0
+                m[1, 1] = 0.5 * (m[0, 0] + m[2, 2])
+            mean = (m[0, 0] + m[1, 1] + m[2, 2]) / 3.0
+            if mean > 0.0:
+                smallest = np.linalg.eigvalsh(m)[0]
+                use = smallest > min_condition * mean
+        if use:
+            x = np.linalg.solve(m, g)
+            if dim == 2:
+                x[1] = 0.0
+            out[i, 0] = x[0]
+            out[i, 1] = x[1]
+            out[i, 2] = x[2]
+        else:
+            out[i, 0] = g[0] * dim / n0
+            out[i, 1] = g[1] * dim / n0
+            out[i, 2] = g[2] * dim / n0
+    return out
+
+
 def gradient(position, phi, indptr, indices, rows, contributes, re, n0, dim, period=None,
              volume=None):
     """Eq. 4: grad phi_i = d/n0 sum_j (phi_j - phi_i) (r_j - r_i) / |r_j - r_i|^2 w_ij."""

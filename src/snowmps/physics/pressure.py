@@ -38,7 +38,7 @@ import numba as nb
 import numpy as np
 import scipy.sparse as sp
 
-from ..operators import (as_period, close_pair, displacement, divergence, gradient_from, share,
+from ..operators import (as_period, close_pair, corrected_gradient, displacement, divergence, gradient_from, share,
                          weight)
 
 SOURCE_TERMS = ("koshizuka-oka", "tanaka-masunaga")
@@ -237,7 +237,7 @@ def assemble_ppe(position, indptr, indices, has_pressure, dirichlet, number_dens
     return a, b, rows, dirichlet
 
 
-GRADIENTS = ("koshizuka-oka", "plain")
+GRADIENTS = ("koshizuka-oka", "plain", "corrected")
 
 
 @nb.njit(parallel=True, cache=True)
@@ -271,9 +271,24 @@ def pressure_gradient(name, position, pressure, indptr, indices, moving, has_pre
     ``plain``: Eq. 4 itself, d/n0 sum_j (p_j - p_i) r_ij/|r_ij|^2 w_ij. Alone it clumps
     (tensile instability: a still tank blows up within 0.2 s); use it with
     :func:`dynamic_stabilisation` (model option ``dynamic_stabilisation``).
+    ``corrected``: Eq. 4 with the gradient correction of
+    :func:`snowmps.operators.corrected_gradient` at every moving particle, exact for a linear
+    pressure in any neighbourhood (not momentum-conserving). Plain Eq. 4 holds a
+    free-surface particle of a still square lattice by half of rho g (the row below is
+    compressed until its pressure makes up the rest) and pushes one shifted sideways off the
+    particle below it further away (tests/test_operators.py); in the 2D still tank the
+    motion starts in the top rows. With the correction the 2D still tank stays still (rise
+    0.04 l0 in 3 s against 0.75 l0), but p = 0 then sits at the surface particles' centres,
+    half a layer below the surface, so every pressure is lower by about rho g l0/2
+    (hydrostatic-3d floor -3.2 %, coulomb-slope +24 %), and the dam-break front leads
+    Martin & Moyce by 2 points more. Not the default; docs/validation.md, "Gradient
+    correction".
     ``period``: periodic box lengths (m, 0 = open axis), see :mod:`snowmps.operators`.
     """
     period = as_period(period)
+    if name == "corrected":
+        return corrected_gradient(position, pressure, indptr, indices, moving, moving,
+                                  has_pressure, re, n0, dim, period, volume)
     if name not in GRADIENTS:
         raise ValueError(f"unknown pressure gradient {name!r}; valid: {', '.join(GRADIENTS)}")
     if name == "plain":
