@@ -263,3 +263,13 @@ def test_eq4_holds_a_surface_particle_by_half_its_weight_and_pushes_it_off_sidew
     assert -plain[2] / rho_g == pytest.approx(0.5, abs=0.06)
     assert -plain[0] / rho_g > 0.004  # the force -grad p points along the shift (+x)
     np.testing.assert_allclose(fixed, [0.0, 0.0, -rho_g], atol=1e-6 * rho_g)
+
+
+def test_smallest_eigenvalue_in_closed_form_matches_lapack(rng):
+    from snowmps.operators import smallest_eigenvalue_sym3
+    for _ in range(200):
+        a = rng.normal(size=(3, 3))
+        m = a @ a.T * rng.uniform(0.01, 100) + np.diag(rng.uniform(0, 1, 3))
+        got = smallest_eigenvalue_sym3(m[0, 0], m[0, 1], m[0, 2], m[1, 1], m[1, 2], m[2, 2])
+        assert got == pytest.approx(np.linalg.eigvalsh(m)[0], abs=1e-9 * np.trace(m))
+    assert smallest_eigenvalue_sym3(2.0, 0.0, 0.0, 2.0, 0.0, 2.0) == 2.0

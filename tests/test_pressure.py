@@ -105,3 +105,35 @@ def test_spare_rows_leave_the_pressure_carrying_system_unchanged():
     assert np.all(b1[is_spare] == 0)
     assert np.all(np.diff(a1.indptr)[is_spare] == 1)  # diagonal only: decoupled
     assert abs(a1 - a1.T).max() < 1e-12
+
+
+def test_known_surface_pressures_are_moved_to_the_right_hand_side():
+    """``dirichlet_value`` (the `half-layer` surface pressure): the Dirichlet rows take the
+    given values and every other row satisfies its Eq. 5 row with those neighbours' values
+    (brute force), while the matrix is the one of p = 0 (still symmetric)."""
+    case = hydrostatic(dim=2, spacing=0.05)
+    m, s = case.model, case.state
+    ip, ix, has_p, nd, surf, src = _inputs(case)
+    ll = m.lattice_laplacian
+    kw = dict(re_lap=m.re_laplacian, n0_lap=ll.n0, lam=ll.lam, dim=2)
+    value = np.where(surf & has_p, 50.0 + 10.0 * s.position[:, 0], 0.0)
+    a0, b0, rows, dirichlet = assemble_ppe(s.position, ip, ix, has_p, surf, nd, src, **kw)
+    a, b, rows1, dirichlet1 = assemble_ppe(s.position, ip, ix, has_p, surf, nd, src, **kw,
+                                           dirichlet_value=value)
+    assert (a != a0).nnz == 0 and np.array_equal(rows, rows1)
+    p = np.zeros(s.size)
+    p[rows] = spla.spsolve(a.tocsc(), b)
+    d_rows = dirichlet[rows]
+    np.testing.assert_allclose(p[rows][d_rows], value[rows][d_rows], rtol=1e-12)
+    re = m.re_laplacian
+    checked = 0
+    for r, i in enumerate(rows):
+        if d_rows[r]:
+            continue
+        js = ix[ip[i]:ip[i + 1]]
+        js = js[has_p[js]]
+        dist = np.linalg.norm(s.position[js] - s.position[i], axis=1)
+        w = np.where(dist < re, re / np.maximum(dist, 1e-300) - 1.0, 0.0)
+        assert np.sum(w * (p[i] - p[js])) == pytest.approx(b0[r], rel=1e-9, abs=1e-6)
+        checked += 1
+    assert checked > 50 and (value[rows][d_rows] > 0).sum() > 5

@@ -25,25 +25,28 @@ def test_hydrostatic_2d_coarse(tmp_path):
     assert json.loads((tmp_path / "result.json").read_text())["name"] == "hydrostatic-2d"
 
 
-def test_corrected_gradient_puts_the_pressure_datum_at_the_surface_particles(tmp_path):
-    """The option of docs/validation.md, "Gradient correction". Plain Eq. 4 holds the top row
-    by half its weight, and the row below is compressed until its pressure makes up the rest:
-    1.44 rho g l0 at the second layer (1.5 would be hydrostatic from the true surface, l0/2
-    above the top row's centres). With the corrected gradient the top row is held by rho g
-    and the layers sit at 1.04, 2.03, 3.04 rho g l0: the datum is the top row's centres, so
-    the floor pressure is about rho g l0/2 lower (measured -4.5 % against -2.2 % here)."""
+def test_the_pressure_datum_of_each_gradient_and_surface_condition(tmp_path):
+    """docs/validation.md, "Gradient correction". Plain Eq. 4 holds the top row by half its
+    weight, and the row below is compressed until its pressure makes up the rest: 1.44
+    rho g l0 at the second layer. With the corrected gradient and p = 0 at the top row the
+    layers sit at 1.04, 2.03, 3.04 rho g l0 (the datum at the top row's centres, every
+    pressure rho g l0/2 low). With the `half-layer` surface pressure (the water defaults)
+    the top row carries rho g l0/2 and the layers sit at 1.53, 2.52, 3.53: hydrostatic from
+    the surface of the particle volumes, l0/2 above the top row."""
     rho_g_l0 = 1000.0 * 9.81 * 0.025
     layers = {}
-    for name in ("plain", "corrected"):
+    variants = {"plain": dict(pressure_gradient="plain", surface_pressure="zero"),
+                "corrected": dict(pressure_gradient="corrected", surface_pressure="zero"),
+                "water defaults": {}}
+    for name, options in variants.items():
         out = tmp_path / name
-        r = hydrostatic.run(2, out, spacing=0.025, end_time=1.0, progress=False,
-                            pressure_gradient=name)
+        r = hydrostatic.run(2, out, spacing=0.025, end_time=1.0, progress=False, **options)
         assert r.errors["leaked_particles"] == 0 and r.errors["max_rise_l0"] < 0.1
         profile = np.loadtxt(out / "profile.csv", delimiter=",", skiprows=1)
-        layers[name] = profile[::-1, 1][1:4] / rho_g_l0
-    np.testing.assert_allclose(layers["corrected"], [1.0, 2.0, 3.0], atol=0.06)
-    assert layers["plain"][0] == pytest.approx(1.44, abs=0.06)
-    assert (layers["plain"] - layers["corrected"] > 0.3).all()
+        layers[name] = profile[::-1, 1][:4] / rho_g_l0
+    np.testing.assert_allclose(layers["water defaults"], [0.5, 1.5, 2.5, 3.5], atol=0.05)
+    np.testing.assert_allclose(layers["corrected"], [0.0, 1.0, 2.0, 3.0], atol=0.06)
+    assert layers["plain"][1] == pytest.approx(1.44, abs=0.06)
 
 
 def test_hydrostatic_3d_coarse(tmp_path):

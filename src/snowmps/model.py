@@ -51,10 +51,19 @@ class MPSModel:
     source_term: str = "tanaka-masunaga"
     source_relaxation: float = 0.01  # gamma (tanaka-masunaga) or alpha (koshizuka-oka)
     compressibility: float = 0.0  # kappa, 1/Pa (Ikeda et al. 2001); 0 = incompressible
-    pressure_gradient: str = "plain"  # Eq. 4 as printed, "koshizuka-oka" (p_min), "corrected"
+    # Eq. 4 as printed ("plain"), with p_min ("koshizuka-oka"), or with the gradient correction
+    # ("corrected", exact for a linear p; Khayyer & Gotoh 2011); physics/pressure.py
+    pressure_gradient: str = "plain"
+    # p at the free-surface particles: "zero" (the p = 0 of Eq. 18's surface particles) or
+    # "half-layer", the pressure l0/2 below the surface of the particle volumes
+    # ((l0/2)|grad p| of the last pressure). The water cases (cases/tanks.py, WATER) use
+    # "corrected" + "half-layer"; snow keeps "plain" + "zero", with which the erosion and
+    # deposition model was built (docs/validation.md, "The half-layer surface pressure")
+    surface_pressure: str = "zero"
     # Dynamic stabilisation (Tsuruta, Khayyer & Gotoh 2013), physics/pressure.py: pairs closer
     # than this distance (in l0; 0 = off) are pushed apart, momentum-conserving. Needed with
-    # pressure_gradient="plain"; 1.0 with ds_relaxation 0.15 keeps a still tank still (4 s).
+    # pressure_gradient="plain" (alone it blows up a still tank within 0.2 s); kept with the
+    # corrected gradient, which was measured with it only.
     dynamic_stabilisation: float = 1.0
     ds_relaxation: float = 0.15  # fraction of (d - r)/dt restored per step (1 = original DS)
     clip_negative_pressure: bool = True
@@ -98,6 +107,9 @@ class MPSModel:
         if self.pressure_gradient not in GRADIENTS:
             raise ValueError(f"pressure_gradient must be one of {GRADIENTS}, "
                              f"got {self.pressure_gradient!r}")
+        if self.surface_pressure not in ("zero", "half-layer"):
+            raise ValueError("surface_pressure must be 'zero' or 'half-layer', "
+                             f"got {self.surface_pressure!r}")
         if not isinstance(self.erosion, ErosionDeposition):
             raise ValueError("erosion must be an ErosionDeposition, "
                              f"got {type(self.erosion).__name__}")

@@ -211,6 +211,24 @@ def gradient_from(position, phi, phi_ref, indptr, indices, rows, contributes, re
     return out
 
 
+@nb.njit(inline="always")
+def smallest_eigenvalue_sym3(m00, m01, m02, m11, m12, m22):
+    """Smallest eigenvalue of a symmetric 3x3 matrix, in closed form (the trigonometric
+    solution of the characteristic cubic; Smith 1961, Commun. ACM 4:168)."""
+    q = (m00 + m11 + m22) / 3.0
+    off = m01 * m01 + m02 * m02 + m12 * m12
+    p2 = (m00 - q) ** 2 + (m11 - q) ** 2 + (m22 - q) ** 2 + 2.0 * off
+    if p2 <= 0.0:
+        return q
+    p = np.sqrt(p2 / 6.0)
+    b00, b11, b22 = (m00 - q) / p, (m11 - q) / p, (m22 - q) / p
+    b01, b02, b12 = m01 / p, m02 / p, m12 / p
+    r = 0.5 * (b00 * (b11 * b22 - b12 * b12) - b01 * (b01 * b22 - b12 * b02)
+               + b02 * (b01 * b12 - b11 * b02))
+    r = min(1.0, max(-1.0, r))
+    return q + 2.0 * p * np.cos(np.arccos(r) / 3.0 + 2.0 * np.pi / 3.0)
+
+
 @nb.njit(parallel=True, cache=True)
 def corrected_gradient(position, phi, indptr, indices, rows, corrected, contributes, re, n0,
                        dim, period=None, volume=None, min_condition=0.05):
@@ -231,8 +249,11 @@ def corrected_gradient(position, phi, indptr, indices, rows, corrected, contribu
     rows_on = np.flatnonzero(rows)  # balanced threads (see operators.py)
     for slot in nb.prange(rows_on.shape[0]):
         i = rows_on[slot]
-        g = np.zeros(3)
-        m = np.zeros((3, 3))
+        gx = 0.0
+        gy = 0.0
+        gz = 0.0
+        m00 = m01 = m02 = m11 = m12 = m22 = 0.0
+        flagged = corrected[i]
         for k in range(indptr[i], indptr[i + 1]):
             j = indices[k]
             if not contributes[j]:
@@ -243,36 +264,41 @@ def corrected_gradient(position, phi, indptr, indices, rows, corrected, contribu
             if r < re:
                 # the same arithmetic as gradient_from: unflagged rows are Eq. 4 to the bit
                 f = (phi[j] - phi[i]) * weight(r, re) * share(volume, j) / r2
-                w = weight(r, re) * share(volume, j) / r2
-                g[0] += f * dx
-                g[1] += f * dy
-                g[2] += f * dz
-                if corrected[i]:
-                    e = (dx, dy, dz)
-                    for a in range(3):
-                        for b in range(3):
-                            m[a, b] += w * e[a] * e[b]
+                gx += f * dx
+                gy += f * dy
+                gz += f * dz
+                if flagged:
+                    w = weight(r, re) * share(volume, j) / r2
+                    m00 += w * dx * dx
+                    m01 += w * dx * dy
+                    m02 += w * dx * dz
+                    m11 += w * dy * dy
+                    m12 += w * dy * dz
+                    m22 += w * dz * dz
         use = False
-        if corrected[i]:
-            if dim == 2:
-                m[1, :] = 0.0
-                m[:, 1] = 0.0
-                m[1, 1] = 0.5 * (m[0, 0] + m[2, 2])
-            mean = (m[0, 0] + m[1, 1] + m[2, 2]) / 3.0
+        if flagged:
+            if dim == 2:  # the x-z plane: y out of M
+                m01 = 0.0
+                m12 = 0.0
+                m11 = 0.5 * (m00 + m22)
+            mean = (m00 + m11 + m22) / 3.0
             if mean > 0.0:
-                smallest = np.linalg.eigvalsh(m)[0]
-                use = smallest > min_condition * mean
-        if use:
-            x = np.linalg.solve(m, g)
-            if dim == 2:
-                x[1] = 0.0
-            out[i, 0] = x[0]
-            out[i, 1] = x[1]
-            out[i, 2] = x[2]
+                use = smallest_eigenvalue_sym3(m00, m01, m02, m11, m12, m22) > min_condition * mean
+        if use:  # M^-1 g by the adjugate
+            c00 = m11 * m22 - m12 * m12
+            c01 = m02 * m12 - m01 * m22
+            c02 = m01 * m12 - m02 * m11
+            c11 = m00 * m22 - m02 * m02
+            c12 = m01 * m02 - m00 * m12
+            c22 = m00 * m11 - m01 * m01
+            det = m00 * c00 + m01 * c01 + m02 * c02
+            out[i, 0] = (c00 * gx + c01 * gy + c02 * gz) / det
+            out[i, 1] = 0.0 if dim == 2 else (c01 * gx + c11 * gy + c12 * gz) / det
+            out[i, 2] = (c02 * gx + c12 * gy + c22 * gz) / det
         else:
-            out[i, 0] = g[0] * dim / n0
-            out[i, 1] = g[1] * dim / n0
-            out[i, 2] = g[2] * dim / n0
+            out[i, 0] = gx * dim / n0
+            out[i, 1] = gy * dim / n0
+            out[i, 2] = gz * dim / n0
     return out
 
 

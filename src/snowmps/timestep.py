@@ -45,8 +45,8 @@ from .neighbors import NeighborList, cell_order
 from .operators import lattice_constants, number_density, wrap_positions
 from .physics.collision import collide
 from .physics.erosion import apply_transitions, transitions
-from .physics.pressure import (assemble_ppe, dynamic_stabilisation, pressure_gradient,
-                               source_term)
+from .physics.pressure import (assemble_ppe, dynamic_stabilisation, half_layer_pressure,
+                               pressure_gradient, source_term)
 from .physics.stress import (gradient_matrices, near_free_surface, stress_operator,
                              velocity_gradient)
 from .physics.surface import detect_free_surface
@@ -233,11 +233,18 @@ def step(state: ParticleState, model: MPSModel, work: Workspace, dt: float) -> S
                          relaxation=model.source_relaxation, period=period, volume=volume)
     kappa_diag = _compressibility_diag(model, ll, dt)
     ppe_rows = work.pressure_rows(has_pressure, all_inner)
+    surface_value = None
+    if model.surface_pressure == "half-layer":  # p l0/2 below the surface, lagged one step
+        surface_value = half_layer_pressure(r_star, state.pressure, near_ptr, near_idx,
+                                            surface & (moving | erodible), has_pressure,
+                                            model.re_density,
+                                            ld.n0, d, model.spacing, period, volume)
     a, b, rows, dirichlet = assemble_ppe(r_star, nb.indptr, nb.indices, has_pressure, surface,
                                          n_star, source, re_lap=model.re_laplacian,
                                          n0_lap=ll.n0, lam=ll.lam, dim=d,
                                          compressibility_diag=kappa_diag, period=period,
-                                         volume=volume, rows_mask=ppe_rows)
+                                         volume=volume, rows_mask=ppe_rows,
+                                         dirichlet_value=surface_value)
     lap("assembly")
 
     sparse = None  # the same rows with the smaller radius, for the AMG hierarchy only

@@ -14,7 +14,11 @@ from ..model import MPSModel
 from ..state import Kind, ParticleState
 from .base import Case
 
-WATER = dict(density=1000.0, kinematic_viscosity=1.0e-6)
+# The engine's water scheme: the corrected gradient with the half-layer surface pressure
+# keeps a still tank still and its pressure hydrostatic from the surface of the particle
+# volumes (docs/validation.md, "The half-layer surface pressure"; the snow defaults differ)
+WATER = dict(density=1000.0, kinematic_viscosity=1.0e-6, pressure_gradient="corrected",
+             surface_pressure="half-layer")
 
 
 def snap(length: float, spacing: float, name: str) -> float:

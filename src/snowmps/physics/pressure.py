@@ -38,8 +38,8 @@ import numba as nb
 import numpy as np
 import scipy.sparse as sp
 
-from ..operators import (as_period, close_pair, corrected_gradient, displacement, divergence, gradient_from, share,
-                         weight)
+from ..operators import (as_period, close_pair, corrected_gradient, displacement, divergence,
+                         gradient_from, share, weight)
 
 SOURCE_TERMS = ("koshizuka-oka", "tanaka-masunaga")
 
@@ -193,9 +193,33 @@ def _pin_groups(a_ptr, a_idx, ungrounded, number_density_rows):
     return np.array(pins, dtype=np.int64)
 
 
+@nb.njit(parallel=True, cache=True)
+def _dirichlet_rhs(position, indptr, indices, rows, has_pressure, dirichlet, value, re, period,
+                   volume):
+    """sum over Dirichlet neighbours j of w_ij p_j for the other pressure rows: the columns of
+    known pressures moved to the right-hand side (the matrix stays symmetric)."""
+    n = position.shape[0]
+    out = np.zeros(n)
+    rows_on = np.flatnonzero(rows & has_pressure & ~dirichlet)
+    for slot in nb.prange(rows_on.shape[0]):
+        i = rows_on[slot]
+        own = share(volume, i)
+        acc = 0.0
+        for k in range(indptr[i], indptr[i + 1]):
+            j = indices[k]
+            if not (has_pressure[j] and dirichlet[j]) or value[j] == 0.0:
+                continue
+            dx, dy, dz = displacement(position, i, j, period)
+            r = np.sqrt(dx * dx + dy * dy + dz * dz)
+            if r < re:
+                acc += weight(r, re) * share(volume, j) * own * value[j]
+        out[i] = acc
+    return out
+
+
 def assemble_ppe(position, indptr, indices, has_pressure, dirichlet, number_density, source,
                  *, re_lap, n0_lap, lam, dim, compressibility_diag=0.0, period=None,
-                 volume=None, rows_mask=None):
+                 volume=None, rows_mask=None, dirichlet_value=None):
     """Assemble the PPE as CSR over the pressure-carrying particles.
 
     Returns (A, b, rows, dirichlet) where ``rows`` are the particle indices of the matrix rows
@@ -232,6 +256,11 @@ def assemble_ppe(position, indptr, indices, has_pressure, dirichlet, number_dens
     if volume is not None:
         b *= volume[rows]
     b[dirichlet[rows] | ~has_pressure[rows]] = 0.0
+    if dirichlet_value is not None:  # known p at the Dirichlet particles (0 elsewhere)
+        value = np.where(dirichlet & has_pressure, dirichlet_value, 0.0)
+        b += _dirichlet_rhs(position, indptr, indices, rows_mask, has_pressure, dirichlet,
+                            value, re_lap, period, volume)[rows]
+        b += n0_lap * value[rows]
     a = sp.csr_matrix((a_val, a_idx, a_ptr), shape=(m, m))
     a.has_sorted_indices = False
     return a, b, rows, dirichlet
@@ -278,11 +307,12 @@ def pressure_gradient(name, position, pressure, indptr, indices, moving, has_pre
     compressed until its pressure makes up the rest) and pushes one shifted sideways off the
     particle below it further away (tests/test_operators.py); in the 2D still tank the
     motion starts in the top rows. With the correction the 2D still tank stays still (rise
-    0.04 l0 in 3 s against 0.75 l0), but p = 0 then sits at the surface particles' centres,
-    half a layer below the surface, so every pressure is lower by about rho g l0/2
-    (hydrostatic-3d floor -3.2 %, coulomb-slope +24 %), and the dam-break front leads
-    Martin & Moyce by 2 points more. Not the default; docs/validation.md, "Gradient
-    correction".
+    0.04 l0 in 3 s against 0.75 l0), but with p = 0 at the surface particles' centres, half
+    a layer below the surface, every pressure is lower by about rho g l0/2
+    (hydrostatic-3d floor -3.2 %, coulomb-slope +24 %). The water cases pair it with the
+    surface pressure of the half layer above the surface particles (model option
+    ``surface_pressure``, :func:`half_layer_pressure`), which removes that offset;
+    docs/validation.md, "Gradient correction".
     ``period``: periodic box lengths (m, 0 = open axis), see :mod:`snowmps.operators`.
     """
     period = as_period(period)
@@ -298,6 +328,28 @@ def pressure_gradient(name, position, pressure, indptr, indices, moving, has_pre
                                            period)
     return gradient_from(position, pressure, reference, indptr, indices, moving, has_pressure,
                          re, n0, dim, period, volume)
+
+
+def half_layer_pressure(position, pressure, indptr, indices, surface, has_pressure, re, n0,
+                        dim, spacing, period=None, volume=None):
+    """Dirichlet values for the free-surface particles (model option ``surface_pressure =
+    "half-layer"``): the pressure at their centres, half a layer below the surface of the
+    particle volumes, p_s = (l0/2) |grad p| (0 elsewhere). The step passes the snow's
+    surface particles, moving and erodible alike (a particle that deposits keeps its
+    pressure, and so its critical stress, Eq. 21), not the walls.
+
+    A surface particle stands for the volume l0^d around it, so the free surface p = 0 lies
+    about l0/2 outside its centre, and at the surface grad p is normal to it; grad p is the
+    corrected gradient (:func:`snowmps.operators.corrected_gradient`) of the last step's
+    pressure at the current positions (lagged one step; p_s = 0 in the first step). In a
+    still tank it converges to rho g l0/2 (by half per step: p_s' = (p_below - p_s)/2) and the
+    layers carry rho g (k + 1/2) l0, the hydrostatic pressure from the surface of the
+    volumes. With p = 0 at the centres (Eq. 18's surface condition, ``"zero"``) and a
+    consistent gradient, every pressure is rho g l0/2 lower (docs/validation.md).
+    """
+    grad = corrected_gradient(position, pressure, indptr, indices, surface, surface,
+                              has_pressure, re, n0, dim, as_period(period), volume)
+    return 0.5 * spacing * np.sqrt((grad ** 2).sum(axis=1))
 
 
 @nb.njit(parallel=True, cache=True)
