@@ -137,3 +137,24 @@ def test_known_surface_pressures_are_moved_to_the_right_hand_side():
         assert np.sum(w * (p[i] - p[js])) == pytest.approx(b0[r], rel=1e-9, abs=1e-6)
         checked += 1
     assert checked > 50 and (value[rows][d_rows] > 0).sum() > 5
+
+
+def test_pressure_scheme_options_name_the_field_and_reach_the_model():
+    from snowmps.model import MPSModel
+    from snowmps.scenario.build import build_model
+    from snowmps.scenario.load import load_scenario
+    from snowmps.scenario.schema import Numerics
+
+    with pytest.raises(ValueError, match="surface_pressure must be 'zero' or 'half-layer'"):
+        MPSModel(dim=2, spacing=0.01, surface_pressure="ghost")
+    with pytest.raises(ValueError, match="pressure_gradient must be one of"):
+        MPSModel(dim=2, spacing=0.01, pressure_gradient="ghost")
+    with pytest.raises(Exception, match="surface_pressure"):
+        Numerics(surface_pressure="ghost")
+    # the tank cases and the water scenario files use the water scheme, snow the plain one
+    assert (hydrostatic(dim=2, spacing=0.05).model.surface_pressure, hydrostatic(
+        dim=2, spacing=0.05).model.pressure_gradient) == ("half-layer", "corrected")
+    water = build_model(load_scenario("water-hydrostatic"))
+    snow = build_model(load_scenario("lab-slope-only"))
+    assert (water.pressure_gradient, water.surface_pressure) == ("corrected", "half-layer")
+    assert (snow.pressure_gradient, snow.surface_pressure) == ("plain", "zero")

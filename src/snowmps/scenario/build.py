@@ -46,7 +46,9 @@ def build_model(sc: Scenario) -> MPSModel:
         courant=n.courant, gravity_courant=n.gravity_courant, max_dt=n.max_dt_s,
         radius_density=n.radius_density_l0, radius_laplacian=n.radius_laplacian_l0,
         solver=n.pressure_solver, solver_rtol=n.pressure_rtol, viscous_scheme=n.viscous_scheme,
-        viscous_form=n.viscous_form, wall_refinement=n.wall_refinement, preconditioner_radius=n.preconditioner_radius_l0)
+        viscous_form=n.viscous_form, wall_refinement=n.wall_refinement,
+        preconditioner_radius=n.preconditioner_radius_l0, pressure_gradient=n.pressure_gradient,
+        surface_pressure=n.surface_pressure)
 
 
 def _release(r, t, slope_deg, width, l0, dim, lift):

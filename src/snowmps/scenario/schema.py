@@ -69,6 +69,13 @@ class Numerics(Strict):
     viscous_form: Literal["pairwise", "stress"] = Field(
         "stress", description="'stress': the yield part of eta' as a particle stress "
         "(sharp plug edges; docs/rheology.md), 'pairwise': all of eta' on the pairs")
+    pressure_gradient: Literal["plain", "corrected", "koshizuka-oka"] = Field(
+        "plain", description="Eq. 4 as printed ('plain', the snow default), with the gradient "
+        "correction ('corrected', the water cases' scheme) or with p_min; docs/numerics.md")
+    surface_pressure: Literal["zero", "half-layer"] = Field(
+        "zero", description="p at the free-surface particles: 0, or the pressure half a "
+        "layer below the surface ('half-layer', with 'corrected' the water cases' scheme); "
+        "docs/validation.md")
     wall_refinement: Literal[1, 2] = Field(1, description="2: the wall face at l0/2 spacing "
                                            "against leakage (the paper's Fig. 3; "
                                            "docs/numerics.md)")
