@@ -237,8 +237,8 @@ def step(state: ParticleState, model: MPSModel, work: Workspace, dt: float) -> S
     if model.surface_pressure == "half-layer":  # p l0/2 below the surface, lagged one step
         surface_value = half_layer_pressure(r_star, state.pressure, near_ptr, near_idx,
                                             surface & (moving | erodible), has_pressure,
-                                            model.re_density,
-                                            ld.n0, d, model.spacing, period, volume)
+                                            model.re_density, ld.n0, d, model.spacing,
+                                            period, volume)
     a, b, rows, dirichlet = assemble_ppe(r_star, nb.indptr, nb.indices, has_pressure, surface,
                                          n_star, source, re_lap=model.re_laplacian,
                                          n0_lap=ll.n0, lam=ll.lam, dim=d,

@@ -336,15 +336,16 @@ def half_layer_pressure(position, pressure, indptr, indices, surface, has_pressu
     "half-layer"``): the pressure at their centres, half a layer below the surface of the
     particle volumes, p_s = (l0/2) |grad p| (0 elsewhere). The step passes the snow's
     surface particles, moving and erodible alike (a particle that deposits keeps its
-    pressure, and so its critical stress, Eq. 21), not the walls.
+    pressure, and so its load in the erosion condition, Eq. 23), not the walls.
 
     A surface particle stands for the volume l0^d around it, so the free surface p = 0 lies
     about l0/2 outside its centre, and at the surface grad p is normal to it; grad p is the
     corrected gradient (:func:`snowmps.operators.corrected_gradient`) of the last step's
     pressure at the current positions (lagged one step; p_s = 0 in the first step). In a
-    still tank it converges to rho g l0/2 (by half per step: p_s' = (p_below - p_s)/2) and the
-    layers carry rho g (k + 1/2) l0, the hydrostatic pressure from the surface of the
-    volumes. With p = 0 at the centres (Eq. 18's surface condition, ``"zero"``) and a
+    still tank it converges to rho g l0/2 (with the rows below held, the update is
+    p_s' = (p_below - p_s)/2, a contraction by half per step) and the layers carry
+    rho g (k + 1/2) l0, the hydrostatic pressure from the surface of the volumes (measured:
+    tests/test_validation_fast.py). With p = 0 at the centres (Eq. 18's surface condition, ``"zero"``) and a
     consistent gradient, every pressure is rho g l0/2 lower (docs/validation.md).
     """
     grad = corrected_gradient(position, pressure, indptr, indices, surface, surface,
