@@ -177,40 +177,6 @@ def number_density(position, indptr, indices, rows, contributes, re, period=None
     return nd, count
 
 
-@nb.njit(parallel=True, cache=True)
-def gradient_from(position, phi, phi_ref, indptr, indices, rows, contributes, re, n0, dim,
-                  period=None, volume=None):
-    """Eq. 4 with a reference value per particle:
-    d/n0 sum_j (phi_j - ref_i) (r_j - r_i) / |r_j - r_i|^2 w_ij.
-
-    ``phi_ref = phi`` is Eq. 4 itself; the pressure gradient of Koshizuka & Oka (1996) passes
-    the neighbourhood minimum of p as the reference."""
-    n = position.shape[0]
-    out = np.zeros((n, 3))
-    rows_on = np.flatnonzero(rows)  # balanced threads (see operators.py)
-    for slot in nb.prange(rows_on.shape[0]):
-        i = rows_on[slot]
-        gx = 0.0
-        gy = 0.0
-        gz = 0.0
-        for k in range(indptr[i], indptr[i + 1]):
-            j = indices[k]
-            if not contributes[j]:
-                continue
-            dx, dy, dz = displacement(position, i, j, period)
-            r2 = dx * dx + dy * dy + dz * dz
-            r = np.sqrt(r2)
-            if r < re:
-                f = (phi[j] - phi_ref[i]) * weight(r, re) * share(volume, j) / r2
-                gx += f * dx
-                gy += f * dy
-                gz += f * dz
-        out[i, 0] = gx * dim / n0
-        out[i, 1] = gy * dim / n0
-        out[i, 2] = gz * dim / n0
-    return out
-
-
 @nb.njit(inline="always")
 def smallest_eigenvalue_sym3(m00, m01, m02, m11, m12, m22):
     """Smallest eigenvalue of a symmetric 3x3 matrix, in closed form (the trigonometric
@@ -231,7 +197,7 @@ def smallest_eigenvalue_sym3(m00, m01, m02, m11, m12, m22):
 
 @nb.njit(parallel=True, cache=True)
 def corrected_gradient(position, phi, indptr, indices, rows, corrected, contributes, re, n0,
-                       dim, period=None, volume=None, min_condition=0.05):
+                       dim, period=None, volume=None, phi_ref=None, min_condition=0.05):
     """Eq. 4, made exact for linear fields at the particles flagged ``corrected``.
 
     There the sum of Eq. 4 is multiplied by the inverse of the particle's own moment matrix,
@@ -243,6 +209,11 @@ def corrected_gradient(position, phi, indptr, indices, rows, corrected, contribu
     (a particle with neighbours on a line: the ratio of its smallest to its mean eigenvalue
     below ``min_condition``), and at particles not flagged, Eq. 4 is used unchanged. In 2D
     (the x-z plane) the y axis is left out of M_i.
+
+    The sum takes a reference value per particle, d/n0 sum_j (phi_j - ref_i) r_ij/|r_ij|^2
+    w_ij with ref = ``phi_ref`` (None: phi itself, Eq. 4 as printed; the pressure gradient of
+    Koshizuka & Oka 1996 passes the neighbourhood minimum of p). This is the one Eq. 4 kernel:
+    :func:`gradient_from` and :func:`gradient` call it with no particle flagged.
     """
     n = position.shape[0]
     out = np.zeros((n, 3))
@@ -254,6 +225,10 @@ def corrected_gradient(position, phi, indptr, indices, rows, corrected, contribu
         gz = 0.0
         m00 = m01 = m02 = m11 = m12 = m22 = 0.0
         flagged = corrected[i]
+        if phi_ref is None:
+            ref = phi[i]
+        else:
+            ref = phi_ref[i]
         for k in range(indptr[i], indptr[i + 1]):
             j = indices[k]
             if not contributes[j]:
@@ -262,8 +237,7 @@ def corrected_gradient(position, phi, indptr, indices, rows, corrected, contribu
             r2 = dx * dx + dy * dy + dz * dz
             r = np.sqrt(r2)
             if r < re:
-                # the same arithmetic as gradient_from: unflagged rows are Eq. 4 to the bit
-                f = (phi[j] - phi[i]) * weight(r, re) * share(volume, j) / r2
+                f = (phi[j] - ref) * weight(r, re) * share(volume, j) / r2
                 gx += f * dx
                 gy += f * dy
                 gz += f * dz
@@ -300,6 +274,15 @@ def corrected_gradient(position, phi, indptr, indices, rows, corrected, contribu
             out[i, 1] = gy * dim / n0
             out[i, 2] = gz * dim / n0
     return out
+
+
+def gradient_from(position, phi, phi_ref, indptr, indices, rows, contributes, re, n0, dim,
+                  period=None, volume=None):
+    """Eq. 4 with a reference value per particle (no correction):
+    d/n0 sum_j (phi_j - ref_i) (r_j - r_i) / |r_j - r_i|^2 w_ij."""
+    unflagged = np.zeros(position.shape[0], dtype=np.bool_)
+    return corrected_gradient(position, phi, indptr, indices, rows, unflagged, contributes, re,
+                              n0, dim, as_period(period), volume, phi_ref)
 
 
 def gradient(position, phi, indptr, indices, rows, contributes, re, n0, dim, period=None,

@@ -316,11 +316,11 @@ def pressure_gradient(name, position, pressure, indptr, indices, moving, has_pre
     ``period``: periodic box lengths (m, 0 = open axis), see :mod:`snowmps.operators`.
     """
     period = as_period(period)
+    if name not in GRADIENTS:
+        raise ValueError(f"unknown pressure gradient {name!r}; valid: {', '.join(GRADIENTS)}")
     if name == "corrected":
         return corrected_gradient(position, pressure, indptr, indices, moving, moving,
                                   has_pressure, re, n0, dim, period, volume)
-    if name not in GRADIENTS:
-        raise ValueError(f"unknown pressure gradient {name!r}; valid: {', '.join(GRADIENTS)}")
     if name == "plain":
         reference = pressure
     else:
