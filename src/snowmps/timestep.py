@@ -8,8 +8,9 @@
                     yield part as a particle stress (physics/stress.py)
     4. density      n* (Eq. 7) and the free surface (Eq. 19 + neighbour count)
     5. assembly     PPE source and matrix (Eq. 18, Eq. 5), Dirichlet p = 0 on the surface
-                    (rows: the pressure-carrying particles plus decoupled spare rows,
-                    Workspace.pressure_rows)
+                    or the half-layer pressure (surface_pressure); rows: the
+                    pressure-carrying particles plus decoupled spare rows
+                    (Workspace.pressure_rows)
     6. solve        preconditioned CG (warm start from the previous pressure)
     7. correction   u' = -dt/rho grad p (Eq. 15, Eq. 4) [+ dynamic stabilisation, Tsuruta et al.
                     2013]; u = u* + u'; r = r* + u' dt (Eqs. 13-14)
