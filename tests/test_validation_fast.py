@@ -71,3 +71,35 @@ def test_dam_break_2d_coarse(tmp_path):
     assert e["compared_points"] >= 4
     assert e["max_front_rel_error"] < 0.15
     assert (tmp_path / "comparison.csv").exists()
+
+
+def _sheet(fronts, spacing=0.01):
+    """Moving particles in sections across y, section k reaching x = fronts[k] (a row of
+    particles l0 apart behind each front), plus one spray particle far ahead."""
+    from snowmps.state import Kind, ParticleState
+
+    pts = [[x, (k + 0.5) * spacing, 0.005] for k, f in enumerate(fronts)
+           for x in np.arange(f, f - 5 * spacing, -spacing)]
+    pts.append([1.0, 0.5 * spacing, 0.05])
+    pos = np.array(pts)
+    state = ParticleState.from_positions(pos, np.full(len(pos), Kind.MOVING, np.int8))
+    body = np.ones(len(pos), bool)
+    body[-1] = False  # the spray particle is not body
+    return state, body
+
+
+def test_plane_front_is_the_mean_of_the_sections_leading_edges():
+    from snowmps.diagnostics import front_position, plane_front, section_fronts
+
+    x, y = np.array([1.0, 0, 0]), np.array([0, 1.0, 0])
+    fronts = [0.30, 0.33, 0.31, 0.36, 0.32]
+    state, body = _sheet(fronts)
+    assert section_fronts(state, x, y, 0.01, 0.1, body) == pytest.approx(np.array(fronts) - 0.1)
+    assert plane_front(state, x, y, 0.01, 0.0, body) == pytest.approx(np.mean(fronts))
+    # the leading particle of the width is the largest section's, and spray is left out
+    assert front_position(state, x, 0.0, body) == pytest.approx(0.36)
+    assert front_position(state, x, 0.0) == pytest.approx(1.0)
+    # 2D: one section, where both measures agree
+    state.position[:, 1] = 0.0
+    assert plane_front(state, x, y, 0.01, 0.0, body) == pytest.approx(0.36)
+    assert np.isnan(plane_front(state, x, y, 0.01, 0.0, np.zeros(len(body), bool)))

@@ -63,6 +63,46 @@ def front_position(state: ParticleState, direction, origin: float = 0.0,
     return float(s.max() - origin)
 
 
+def section_fronts(state: ParticleState, direction, across, width: float, origin: float = 0.0,
+                   body: np.ndarray | None = None) -> np.ndarray:
+    """Leading edge of each section of the flow (m from ``origin`` along ``direction``).
+
+    The sections are slices ``width`` wide across the flow, along the unit vector ``across``
+    (slice k holds the particles with k <= (x . across) / width < k + 1); each one's front
+    is the largest coordinate of the avalanche's snow in it that belongs to ``body``
+    (as :func:`front_position`). Sections without such a particle are left out. A 2D state
+    (every particle at the same ``x . across``) is one section, whose front is
+    :func:`front_position`."""
+    snow = avalanche_snow(state)
+    if body is not None:
+        snow = snow & body
+    if not snow.any():
+        return np.empty(0)
+    s = state.position[snow] @ np.asarray(direction, float)
+    section = np.floor(state.position[snow] @ np.asarray(across, float) / width).astype(np.int64)
+    _, which = np.unique(section, return_inverse=True)
+    fronts = np.full(which.max() + 1, -np.inf)
+    np.maximum.at(fronts, which, s)
+    return fronts - origin
+
+
+def plane_front(state: ParticleState, direction, across, width: float, origin: float = 0.0,
+                body: np.ndarray | None = None) -> float:
+    """Front of a flow that is plane on average (a dam break across a tank's width): the mean
+    over the sections across the flow of each section's leading edge
+    (:func:`section_fronts`), i.e. the mean position of the front line.
+
+    It is the quantity a 2D run measures with its single section (a 2D flow is the average
+    across the width of a plane one). The leading particle of the whole width
+    (:func:`front_position`) is not: a section's edge is quantised by the particles, a toe
+    particle about 1.5 l0 ahead of the sheet or none, and the largest edge takes the forward
+    value as soon as one section of the width has it. The median of the sections is not
+    either: with the two values it jumps from one to the other as the share of sections with
+    a toe particle passes a half (docs/validation.md, "The front of a 3D surge")."""
+    fronts = section_fronts(state, direction, across, width, origin, body)
+    return float(np.mean(fronts)) if fronts.size else float("nan")
+
+
 def obstacle_retention(state: ParticleState, n_obstacles: int, direction, particle_mass: float,
                        toe: float = -np.inf) -> list[dict]:
     """Snow retained upstream of each tagged obstacle and snow that passed it (kg).

@@ -79,6 +79,7 @@ class Simulation:
         self.deposited_total = 0
         self.eroded_total = 0
         self._front: tuple[int, float] | None = None
+        self._body: tuple | None = None
         self._now: tuple | None = None  # ((steps, particles), (propagation, max speed))
         self.next_output = self.output_interval
         # checkpoints (output/checkpoint.py): every checkpoint_interval of simulated time
@@ -139,22 +140,32 @@ class Simulation:
         return propagation_front(self.state, self.case.flow_direction, self.case.front_origin,
                                  getattr(self.case, "front_percentile", 99.0))
 
-    def front(self) -> float:
-        """Leading edge (m) along the case's flow direction, spray excluded.
+    def body(self) -> np.ndarray | None:
+        """The body of the flow: snow particles with at least a quarter of the lattice
+        neighbour count N0 of snow neighbours within r_e (the count output of Eq. 7). A
+        particle at the tip of a sheet one or two particles thick qualifies, a detached spray
+        particle does not (docs/cases.md). None before the first neighbour list.
 
         Computed once per step: the timeseries row and callbacks ask for it in the same step."""
-        if self._front is not None and self._front[0] == self.steps:
-            return self._front[1]
+        if self._body is not None and self._body[0] == (self.steps, self.state.size):
+            return self._body[1]
         body = None
         nb = self.work.neighbors
         if nb is not None and nb.reference_position.shape == self.state.position.shape:
             snow = avalanche_snow(self.state)
-            # snow neighbours within r_e: the count output of the number density (Eq. 7)
             _, count = number_density(self.state.position, *nb.within(self.model.re_density),
                                       snow, snow, self.model.re_density, self.work.period)
             body = count >= max(1, self.model.lattice_density.count // 4)
+        self._body = ((self.steps, self.state.size), body)
+        return body
+
+    def front(self) -> float:
+        """Leading edge (m) along the case's flow direction: the foremost particle of the body
+        of the flow (:meth:`body`), spray excluded. Computed once per step."""
+        if self._front is not None and self._front[0] == self.steps:
+            return self._front[1]
         value = front_position(self.state, self.case.flow_direction, self.case.front_origin,
-                               body)
+                               self.body())
         self._front = (self.steps, value)
         return value
 

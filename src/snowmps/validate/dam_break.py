@@ -3,9 +3,13 @@
 Pass criterion (issue 2): the surge front Z = z/a against T = t sqrt(2g/a) within 10 % of the
 Martin & Moyce series a = 2.25 in at every measured point with Z below the far wall
 (tank 4a long, as Koshizuka & Oka 1996), and the fluid particle count conserved. The front is
-:meth:`snowmps.simulation.Simulation.front` (the leading fluid particle of the connected body,
-detached spray excluded) measured from the back wall, with the front of a particle layer taken
-at its outer edge (+ l0/2).
+measured from the back wall, with the front of a particle layer taken at its outer edge
+(+ l0/2): in each section l0 wide across the tank, the leading fluid particle of the body of
+the flow (:meth:`snowmps.simulation.Simulation.body`, detached spray excluded), and the
+mean of these over the sections (:func:`snowmps.diagnostics.plane_front`). In 2D there is
+one section. In 3D the leading particle of the whole width (``Simulation.front``) is
+reported beside it, not judged: it is the foremost of the sections' edges, which the particles
+quantise (docs/validation.md, "The front of a 3D surge").
 The Koshizuka & Oka (1996) MPS curve is drawn beside it.
 """
 
@@ -17,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from ..cases.tanks import DAM_BREAK_A, dam_break, snap
+from ..diagnostics import plane_front
 from ..simulation import Simulation
 from ..state import Kind
 from .common import ValidationResult, save_figure, write_result, write_table
@@ -60,11 +65,14 @@ def run(dim: int, out_dir: Path, spacing: float | None = None, a: float = DAM_BR
     case = dam_break(dim=dim, spacing=spacing, a=a, tank_length_factor=tank_factor,
                      end_time=end_T / t_scale, **model_options)
     n_fluid = case.state.count(Kind.MOVING)
-    t_hist, front_hist, count_hist = [0.0], [a], [n_fluid]
+    t_hist, front_hist, edge_hist, count_hist = [0.0], [a], [a], [n_fluid]
+    across = np.array([0.0, 1.0, 0.0])
 
     def record(sim, info):
         t_hist.append(sim.time)
-        front_hist.append(sim.front() + 0.5 * spacing)
+        front_hist.append(plane_front(sim.state, case.flow_direction, across, spacing,
+                                      case.front_origin, sim.body()) + 0.5 * spacing)
+        edge_hist.append(sim.front() + 0.5 * spacing)
         count_hist.append(sim.state.count(Kind.MOVING))
 
     sim = Simulation(case, out_dir / "run", progress=progress, callbacks=[record],
@@ -73,27 +81,36 @@ def run(dim: int, out_dir: Path, spacing: float | None = None, a: float = DAM_BR
 
     T = np.array(t_hist) * t_scale
     Z = np.minimum(np.array(front_hist) / a, tank_factor)
+    Z_edge = np.minimum(np.array(edge_hist) / a, tank_factor)
     # compare up to the front reaching the far wall
     reached = np.flatnonzero(Z >= tank_factor - 0.5 * spacing / a)
     T_wall = T[reached[0]] if reached.size else T[-1]
     use = (mm_z < tank_factor) & (mm_t <= T_wall)
     z_sim = np.interp(mm_t[use], T, Z)
     rel = np.abs(z_sim - mm_z[use]) / mm_z[use]
+    z_edge = np.interp(mm_t[use], T, Z_edge)
+    rel_edge = np.abs(z_edge - mm_z[use]) / mm_z[use]
     conserved = int(min(count_hist)) == n_fluid == int(max(count_hist))
     errors = dict(max_front_rel_error=float(rel.max()) if rel.size else float("nan"),
                   mean_front_rel_error=float(rel.mean()) if rel.size else float("nan"),
                   compared_points=int(use.sum()), fluid_particles=n_fluid,
+                  leading_particle_max_rel_error=(float(rel_edge.max()) if rel_edge.size
+                                                  else float("nan")),
                   fluid_particles_final=int(count_hist[-1]))
     criteria = dict(max_front_rel_error=f"<= {TOLERANCE}", fluid_particles_final="== initial",
                     compared_points=">= 4")
     passed = bool(rel.size >= 4 and rel.max() <= TOLERANCE and conserved)
     name = f"dam-break-{dim}d"
-    write_table(out_dir / "front.csv", ["T", "Z_mps"], [[f"{x:.6g}", f"{y:.6g}"]
-                                                        for x, y in zip(T, Z)])
-    write_table(out_dir / "comparison.csv", ["T_exp", "Z_exp", "Z_mps", "rel_error"],
-                [[f"{a_:.6g}", f"{b:.6g}", f"{c:.6g}", f"{d:.4g}"]
-                 for a_, b, c, d in zip(mm_t[use], mm_z[use], z_sim, rel)])
-    _figure(out_dir / f"{name}.png", T, Z, mm_t, mm_z, ko_t, ko_z, dim, spacing, a, n_fluid)
+    write_table(out_dir / "front.csv", ["T", "Z_mps", "Z_leading_particle"],
+                [[f"{x:.6g}", f"{y:.6g}", f"{e:.6g}"] for x, y, e in zip(T, Z, Z_edge)])
+    write_table(out_dir / "comparison.csv",
+                ["T_exp", "Z_exp", "Z_mps", "rel_error", "Z_leading_particle",
+                 "rel_error_leading_particle"],
+                [[f"{a_:.6g}", f"{b:.6g}", f"{c:.6g}", f"{d:.4g}", f"{e:.6g}", f"{f:.4g}"]
+                 for a_, b, c, d, e, f in zip(mm_t[use], mm_z[use], z_sim, rel, z_edge,
+                                              rel_edge)])
+    _figure(out_dir / f"{name}.png", T, Z, Z_edge, mm_t, mm_z, ko_t, ko_z, dim, spacing, a,
+            n_fluid)
     result = ValidationResult(name, passed, errors, criteria, figure=str(out_dir / f"{name}.png"),
                               table=str(out_dir / "comparison.csv"),
                               extra=dict(spacing=spacing, a=a, particles=case.state.size,
@@ -102,14 +119,18 @@ def run(dim: int, out_dir: Path, spacing: float | None = None, a: float = DAM_BR
     return result
 
 
-def _figure(path, T, Z, mm_t, mm_z, ko_t, ko_z, dim, spacing, a, n_fluid):
+def _figure(path, T, Z, Z_edge, mm_t, mm_z, ko_t, ko_z, dim, spacing, a, n_fluid):
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6.5, 4.5))
-    ax.plot(T, Z, "-", label=f"snowmps {dim}D (l0 = {spacing:g} m, {n_fluid} fluid particles)")
+    what = "mean of the sections' fronts" if dim == 3 else "front"
+    ax.plot(T, Z, "-", label=f"snowmps {dim}D, {what} (l0 = {spacing:g} m, {n_fluid} fluid "
+            "particles)")
+    if dim == 3:
+        ax.plot(T, Z_edge, "--", lw=0.8, label="snowmps 3D, leading particle of the width")
     ax.plot(mm_t, mm_z, "ks", ms=5, label="Martin & Moyce (1952), a = 2.25 in")
     ax.fill_between(mm_t, 0.9 * mm_z, 1.1 * mm_z, color="0.85", label="±10 %")
     ax.plot(ko_t, ko_z, "r^", ms=5, label="Koshizuka & Oka (1996), MPS")
@@ -119,6 +140,6 @@ def _figure(path, T, Z, mm_t, mm_z, ko_t, ko_z, dim, spacing, a, n_fluid):
     ax.set_xlabel(r"$T = t\sqrt{2g/a}$ (-)")
     ax.set_ylabel(r"$Z = z/a$ (-)")
     ax.set_title(f"Dam break, column a = {a:g} m wide, 2a high")
-    ax.legend(fontsize=8, loc="upper left")
+    ax.legend(fontsize=8, loc="lower right")
     save_figure(fig, path)
     plt.close(fig)
