@@ -13,7 +13,12 @@ is its own. The run starts with the column released and measures steps after a w
 The fluid fraction of the tank grows with resolution (walls scale with l0^-2, the column with
 l0^-3: 27 % of the particles at 100k, 41 % at 400k), so the cost per particle-step, walls
 included, grows with size even where the cost per fluid particle-step does not; both are
-printed.
+printed. ``--scale span`` grows the problem the other way: l0 fixed (the one of the first
+size in the closed tank) and the tank periodic across its width, without side walls
+(``dam_break(periodic_span=True)``), made wider; the mix of fluid and wall particles is then
+the same at every size, and the cost per particle-step measures the code's scaling alone:
+
+    python benchmarks/bench_dam_break.py --scale span --steps 6 --warmup 3
 """
 
 from __future__ import annotations
@@ -37,15 +42,33 @@ def spacing_for(target: int, a: float = 0.2) -> float:
     return sp
 
 
-def measure(target: int, steps: int, warmup: int, options: dict, advance_to: float = 0.0) -> dict:
+def span_for(target: int, spacing: float, a: float = 0.2) -> float:
+    """Width (m) of the periodic-span tank with about ``target`` particles at ``spacing``: at a
+    fixed l0 every particle kind is proportional to the width."""
+    from snowmps.cases.tanks import dam_break
+
+    per_width = dam_break(dim=3, spacing=spacing, a=a, periodic_span=True).state.size / a
+    return max(round(target / per_width / spacing), 12) * spacing
+
+
+def measure(target: int, steps: int, warmup: int, options: dict, advance_to: float = 0.0,
+            span_spacing: float | None = None) -> dict:
+    """Time whole steps of the 3D dam break with about ``target`` particles: the closed tank
+    refined to reach it, or with ``span_spacing`` (m) the periodic-span tank at that l0,
+    widened to reach it."""
     import numpy as np
 
     from snowmps.cases.tanks import dam_break
     from snowmps.diagnostics import max_speed
     from snowmps.timestep import STAGES, Workspace, step
 
-    sp = spacing_for(target)
-    case = dam_break(dim=3, spacing=sp, **options)
+    if span_spacing is None:
+        sp = spacing_for(target)
+        case = dam_break(dim=3, spacing=sp, **options)
+    else:
+        sp = span_spacing
+        case = dam_break(dim=3, spacing=sp, width=span_for(target, sp), periodic_span=True,
+                         **options)
     m, s = case.model, case.state
     work = Workspace(m)
     t_sim = 0.0
@@ -79,7 +102,8 @@ def measure(target: int, steps: int, warmup: int, options: dict, advance_to: flo
         output_seconds = time.perf_counter() - t0
     n = s.size
     return dict(output_seconds_per_snapshot=output_seconds, particles=n, counts=s.counts(),
-                spacing_m=sp, steps=steps,
+                spacing_m=sp, width_m=float(case.parameters["width"]),
+                periodic_span=span_spacing is not None, steps=steps,
                 particle_steps_per_second=n * steps / t_all, seconds_per_step=t_all / steps,
                 fluid_particle_steps_per_second=s.counts()["moving"] * steps / t_all,
                 stage_seconds_per_step={k: v / steps for k, v in totals.items()},
@@ -106,7 +130,12 @@ def main() -> None:
                         "first steps after release)")
     p.add_argument("--set", action="append", default=[], metavar="OPTION=VALUE",
                    help="any other MPSModel option, e.g. --set skin=0.5 (repeatable)")
+    p.add_argument("--scale", choices=("spacing", "span"), default="spacing",
+                   help="how the sizes are reached: 'spacing' refines the closed tank (default), "
+                        "'span' widens a tank periodic across its width at the l0 of the first "
+                        "size (the same particle mix at every size)")
     p.add_argument("--one", action="store_true", help=argparse.SUPPRESS)
+    p.add_argument("--span-spacing", type=float, default=None, help=argparse.SUPPRESS)
     args = p.parse_args()
     options = {}
     for item in args.set:
@@ -127,13 +156,16 @@ def main() -> None:
         options["viscous_scheme"] = args.viscous_scheme
     if args.one:
         print(json.dumps(measure(args.particles[0], args.steps, args.warmup, options,
-                                 args.advance_to)))
+                                 args.advance_to, args.span_spacing)))
         return
     results = []
+    span_spacing = spacing_for(args.particles[0]) if args.scale == "span" else None
     for target in args.particles:
         cmd = [sys.executable, __file__, "--one", "--particles", str(target),
                "--steps", str(args.steps), "--warmup", str(args.warmup),
                "--advance-to", str(args.advance_to)]
+        if span_spacing is not None:
+            cmd += ["--span-spacing", repr(span_spacing)]
         for flag, val in (("--solver", args.solver), ("--rtol", args.rtol),
                           ("--radius-laplacian", args.radius_laplacian),
                           ("--preconditioner-radius", args.preconditioner_radius),
@@ -146,7 +178,8 @@ def main() -> None:
         results.append(json.loads(out.strip().splitlines()[-1]))
     for r in results:
         stages = ", ".join(f"{k} {v * 1e3:.0f}" for k, v in r["stage_seconds_per_step"].items())
-        print(f"{r['particles']:>8d} particles (l0 = {r['spacing_m'] * 1e3:.2f} mm, "
+        tank = (f"periodic span {r['width_m']:.3f} m, " if r["periodic_span"] else "")
+        print(f"{r['particles']:>8d} particles ({tank}l0 = {r['spacing_m'] * 1e3:.2f} mm, "
               f"{r['counts']['moving']} fluid): {r['particle_steps_per_second']:,.0f} "
               f"particle-steps/s ({r['fluid_particle_steps_per_second']:,.0f} fluid), "
               f"{r['seconds_per_step']:.3f} s/step; ms/step: {stages}; "

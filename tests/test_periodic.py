@@ -290,3 +290,33 @@ def test_periodic_layer_drifting_through_the_boundary():
     assert dev.mean() < 0.02 and dev.max() < 0.08
     hist, _ = np.histogram(x, bins=4, range=(0.0, length))
     assert abs(hist / hist.mean() - 1.0).max() < 0.05
+
+
+def test_dam_break_with_a_periodic_span_stays_plane():
+    from snowmps.cases.tanks import dam_break
+
+    l0 = 0.025
+    case = dam_break(dim=3, spacing=l0, width=12 * l0, periodic_span=True)
+    wide = dam_break(dim=3, spacing=l0, width=24 * l0, periodic_span=True)
+    counts, counts_wide = case.state.counts(), wide.state.counts()
+    # no side walls: every kind doubles with the width, and nothing lies outside [0, W)
+    assert all(counts_wide[k] == 2 * counts[k] for k in counts)
+    y = case.state.position[:, 1]
+    assert y.min() > 0 and y.max() < 12 * l0
+    s, m = case.state, case.model
+    work = Workspace(m)
+    for _ in range(40):
+        step(s, m, work, 1e-3)
+    fluid = s.kind == Kind.MOVING
+    speed = np.abs(s.velocity[fluid]).max()
+    assert speed > 0.1  # the column collapses (about 0.4 m/s after 0.04 s)
+    # translation invariance across the span: the sections move alike to round-off
+    assert np.abs(s.velocity[fluid, 1]).max() < 1e-9 * speed
+    pos = s.position[fluid]
+    section = np.floor(pos[:, 1] / l0).astype(int)
+
+    def sorted_xz(j):
+        xz = pos[section == j][:, [0, 2]]
+        return xz[np.lexsort((xz[:, 1], xz[:, 0]))]
+
+    assert all(np.allclose(sorted_xz(j), sorted_xz(0), rtol=0, atol=1e-9) for j in range(12))

@@ -45,12 +45,14 @@ def lattice_block(lo, hi, spacing: float, dim: int) -> np.ndarray:
 
 
 def tank_walls(lo, hi, spacing: float, dim: int, layers: int, inner_layers: int = 1,
-               open_top: bool = True, with_depth: bool = False):
+               open_top: bool = True, with_depth: bool = False, periodic_y: bool = False):
     """Walls around the box [lo, hi]: positions and kinds, ``layers`` thick.
 
     The top is open when ``open_top``: side walls then end at hi[2]. With ``with_depth`` a
     third array gives each wall particle's distance (m) to the box, the wall depth the
-    mirrored no-slip condition needs (physics/viscosity.py).
+    mirrored no-slip condition needs (physics/viscosity.py). With ``periodic_y`` (3D) there
+    are no walls across y: the walls span exactly [lo[1], hi[1]) in y and continue across a
+    periodic boundary there, as the 2D walls do in their plane.
     """
     if not 1 <= inner_layers <= layers:
         raise ValueError("need 1 <= inner_layers <= layers")
@@ -61,14 +63,15 @@ def tank_walls(lo, hi, spacing: float, dim: int, layers: int, inner_layers: int 
     outer_hi = hi + t
     if open_top:
         outer_hi[2] = hi[2]
-    if dim == 2:
+    no_y_walls = dim == 2 or periodic_y
+    if no_y_walls:
         outer_lo[1], outer_hi[1] = lo[1], hi[1]
     pts = lattice_block(outer_lo, outer_hi, spacing, dim)
     # depth beyond the inner box in layers (Chebyshev distance, 0 inside)
     below = np.maximum(lo - pts, 0.0)
     above = np.maximum(pts - hi, 0.0)
     depth_axis = np.maximum(below, above) / spacing + 0.5
-    if dim == 2:
+    if no_y_walls:
         depth_axis[:, 1] = 0.0
     depth = np.where(depth_axis > 0.5, np.round(depth_axis), 0).max(axis=1)
     keep = depth >= 1
@@ -76,7 +79,7 @@ def tank_walls(lo, hi, spacing: float, dim: int, layers: int, inner_layers: int 
     kind = np.where(depth <= inner_layers, Kind.INNER_WALL, Kind.DUMMY_WALL).astype(np.int8)
     if with_depth:
         gap = np.maximum(lo - pts, 0.0) + np.maximum(pts - hi, 0.0)
-        if dim == 2:
+        if no_y_walls:
             gap[:, 1] = 0.0
         return pts, kind, np.sqrt((gap**2).sum(axis=1))
     return pts, kind

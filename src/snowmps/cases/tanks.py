@@ -65,28 +65,36 @@ DAM_BREAK_A = 0.2  # m: column width a (height 2a); see docs/cases.md
 
 def dam_break(dim: int = 2, spacing: float = 0.01, a: float = DAM_BREAK_A,
               tank_length_factor: float = 4.0, width: float | None = None,
-              end_time: float = 1.0, **model_options) -> Case:
+              end_time: float = 1.0, periodic_span: bool = False, **model_options) -> Case:
     """Water column ``a`` wide and ``2a`` high at the closed end of a tank ``4a`` long.
 
     This is the geometry of Koshizuka & Oka (1996) and the n^2 = 2 series of Martin & Moyce
     (1952). In 3D the tank is ``width`` wide (default a) with the column across its width.
+    With ``periodic_span`` (3D) the tank has no side walls and is periodic across its width:
+    a plane dam break whose particle mix (fluid, each wall kind) does not change with the
+    width, which is what the scaling benchmark needs (benchmarks/bench_dam_break.py).
     """
+    if periodic_span and dim != 3:
+        raise ValueError(f"periodic_span needs dim = 3 (a 2D tank has no span), got dim = {dim}")
+    width = snap(a if width is None else width, spacing, "width")
+    if periodic_span:
+        model_options = {"periodic_length": (0.0, width, 0.0), **model_options}
     model = MPSModel(dim=dim, spacing=spacing, **{**WATER, **model_options})
     inner = inner_wall_layers_needed(model.radius_density)
     layers = wall_layers_needed(model.radius_density, model.radius_laplacian, inner)
     a = snap(a, spacing, "a")
-    width = snap(a if width is None else width, spacing, "width")
     length = snap(tank_length_factor * a, spacing, "tank length")
     tank_height = snap(2.5 * a, spacing, "tank height")
     fluid = lattice_block([0, 0, 0], [a, width, 2 * a], spacing, dim)
     walls, wall_kind, wall_depth = tank_walls([0, 0, 0], [length, width, tank_height], spacing,
-                                              dim, layers, inner, with_depth=True)
+                                              dim, layers, inner, with_depth=True,
+                                              periodic_y=periodic_span)
     return Case(
         name="dam-break",
         description=f"{dim}D dam break, water column {a} m x {2 * a} m in a {length} m tank",
         model=model, state=_state(fluid, walls, wall_kind, wall_depth), end_time=end_time,
         output_interval=0.02,
         parameters=dict(a=a, tank_length=length, width=width, tank_height=tank_height,
-                        wall_layers=layers),
+                        wall_layers=layers, periodic_span=periodic_span),
     )
 
