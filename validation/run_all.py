@@ -9,8 +9,7 @@ import json
 import subprocess
 import sys
 
-NAMES = ["hydrostatic-2d", "hydrostatic-3d", "dam-break-2d", "dam-break-3d", "bingham-poiseuille",
-         "coulomb-slope"]
+from snowmps.cli import VALIDATIONS as NAMES  # every name `snowmps validate` knows
 
 
 def main() -> int:
