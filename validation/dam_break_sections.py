@@ -1,9 +1,10 @@
 """The front of the 3D dam break section by section: why `dam-break-3d` judges the mean.
 
-    python validation/dam_break_sections.py [--width-factor 2] [--end-T 1.3] [OPTION=VALUE ...]
+    python validation/dam_break_sections.py [--width-factor 2] [--end-T 1.3] [--spacing L0]
+                                            [OPTION=VALUE ...]
 
-Runs the `dam-break-3d` case (its standard l0 = a/20 and Courant 0.025, the tank `width-factor`
-times a wide) up to T = `end-T` and prints, at each Martin & Moyce time passed, the front of
+Runs the `dam-break-3d` case (its standard l0 = a/20 unless `--spacing`, Courant 0.025, the
+tank `width-factor` times a wide) up to T = `end-T` and prints, at each Martin & Moyce time passed, the front of
 every section l0 wide across the tank (leading body particle + l0/2, as the validation) and
 three summaries of them against the experiment: the leading particle of the whole width, the
 median and the mean of the sections. Writes nothing but its output.
@@ -31,9 +32,11 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--width-factor", type=float, default=1.0)
     p.add_argument("--end-T", type=float, default=1.3)
+    p.add_argument("--spacing", type=float, default=STANDARD[3]["spacing"], help="l0 (m)")
     p.add_argument("options", nargs="*", help="MPSModel options NAME=VALUE")
     args = p.parse_args(argv)
-    spacing, a = STANDARD[3]["spacing"], snap(DAM_BREAK_A, STANDARD[3]["spacing"], "a")
+    spacing = args.spacing
+    a = snap(DAM_BREAK_A, spacing, "a")
     t_scale = np.sqrt(2 * 9.81 / a)
     options = {"courant": STANDARD[3]["courant"], **parse_options(args.options)}
     case = dam_break(dim=3, spacing=spacing, a=a, width=args.width_factor * a,
