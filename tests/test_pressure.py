@@ -152,8 +152,8 @@ def test_pressure_scheme_options_name_the_field_and_reach_the_model():
     with pytest.raises(Exception, match="surface_pressure"):
         Numerics(surface_pressure="ghost")
     # the tank cases and the water scenario files use the water scheme, snow the plain one
-    assert (hydrostatic(dim=2, spacing=0.05).model.surface_pressure, hydrostatic(
-        dim=2, spacing=0.05).model.pressure_gradient) == ("half-layer", "corrected")
+    tank = hydrostatic(dim=2, spacing=0.05).model
+    assert (tank.surface_pressure, tank.pressure_gradient) == ("half-layer", "corrected")
     water = build_model(load_scenario("water-hydrostatic"))
     snow = build_model(load_scenario("lab-slope-only"))
     assert (water.pressure_gradient, water.surface_pressure) == ("corrected", "half-layer")

@@ -11,7 +11,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from .operators import LatticeConstants, lattice_constants
-from .physics.pressure import GRADIENTS, SOURCE_TERMS
+from .physics.pressure import GRADIENTS, SOURCE_TERMS, SURFACE_PRESSURES
 from .physics.erosion import ErosionDeposition
 from .physics.rheology import Rheology
 from .physics.viscosity import PAIR_MEANS, VISCOUS_FORMS, VISCOUS_SCHEMES, explicit_limit
@@ -62,8 +62,8 @@ class MPSModel:
     surface_pressure: str = "zero"
     # Dynamic stabilisation (Tsuruta, Khayyer & Gotoh 2013), physics/pressure.py: pairs closer
     # than this distance (in l0; 0 = off) are pushed apart, momentum-conserving. Needed with
-    # pressure_gradient="plain" (alone it blows up a still tank within 0.2 s); kept with the
-    # corrected gradient, which was measured with it only.
+    # pressure_gradient="plain" (alone it blows up a still tank within 0.2 s) and with
+    # "corrected" (without it the water validations blow up; docs/numerics.md).
     dynamic_stabilisation: float = 1.0
     ds_relaxation: float = 0.15  # fraction of (d - r)/dt restored per step (1 = original DS)
     clip_negative_pressure: bool = True
@@ -107,8 +107,9 @@ class MPSModel:
         if self.pressure_gradient not in GRADIENTS:
             raise ValueError(f"pressure_gradient must be one of {GRADIENTS}, "
                              f"got {self.pressure_gradient!r}")
-        if self.surface_pressure not in ("zero", "half-layer"):
-            raise ValueError("surface_pressure must be 'zero' or 'half-layer', "
+        if self.surface_pressure not in SURFACE_PRESSURES:
+            raise ValueError("surface_pressure must be "
+                             f"{' or '.join(map(repr, SURFACE_PRESSURES))}, "
                              f"got {self.surface_pressure!r}")
         if not isinstance(self.erosion, ErosionDeposition):
             raise ValueError("erosion must be an ErosionDeposition, "

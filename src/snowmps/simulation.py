@@ -78,7 +78,6 @@ class Simulation:
         self.initial_erodible = self.state.count(Kind.ERODIBLE)
         self.deposited_total = 0
         self.eroded_total = 0
-        self._front: tuple[int, float] | None = None
         self._body: tuple | None = None
         self._now: tuple | None = None  # ((steps, particles), (propagation, max speed))
         self.next_output = self.output_interval
@@ -161,13 +160,9 @@ class Simulation:
 
     def front(self) -> float:
         """Leading edge (m) along the case's flow direction: the foremost particle of the body
-        of the flow (:meth:`body`), spray excluded. Computed once per step."""
-        if self._front is not None and self._front[0] == self.steps:
-            return self._front[1]
-        value = front_position(self.state, self.case.flow_direction, self.case.front_origin,
-                               self.body())
-        self._front = (self.steps, value)
-        return value
+        of the flow (:meth:`body`, computed once per step), spray excluded."""
+        return front_position(self.state, self.case.flow_direction, self.case.front_origin,
+                              self.body())
 
     def _front_and_speed(self) -> tuple[float, float]:
         """Propagation distance and largest speed now, computed once per step and particle

@@ -194,20 +194,20 @@ def _pin_groups(a_ptr, a_idx, ungrounded, number_density_rows):
 
 
 @nb.njit(parallel=True, cache=True)
-def _dirichlet_rhs(position, indptr, indices, rows, has_pressure, dirichlet, value, re, period,
-                   volume):
-    """sum over Dirichlet neighbours j of w_ij p_j for the other pressure rows: the columns of
-    known pressures moved to the right-hand side (the matrix stays symmetric)."""
+def _dirichlet_rhs(position, indptr, indices, rows, value, re, period, volume):
+    """sum over the neighbours j with a known pressure value[j] != 0 of w_ij value_j, for
+    each row of ``rows``: the columns of known pressures moved to the right-hand side (the
+    matrix stays symmetric)."""
     n = position.shape[0]
     out = np.zeros(n)
-    rows_on = np.flatnonzero(rows & has_pressure & ~dirichlet)
+    rows_on = np.flatnonzero(rows)
     for slot in nb.prange(rows_on.shape[0]):
         i = rows_on[slot]
         own = share(volume, i)
         acc = 0.0
         for k in range(indptr[i], indptr[i + 1]):
             j = indices[k]
-            if not (has_pressure[j] and dirichlet[j]) or value[j] == 0.0:
+            if value[j] == 0.0:
                 continue
             dx, dy, dz = displacement(position, i, j, period)
             r = np.sqrt(dx * dx + dy * dy + dz * dz)
@@ -258,8 +258,9 @@ def assemble_ppe(position, indptr, indices, has_pressure, dirichlet, number_dens
     b[dirichlet[rows] | ~has_pressure[rows]] = 0.0
     if dirichlet_value is not None:  # known p at the Dirichlet particles (0 elsewhere)
         value = np.where(dirichlet & has_pressure, dirichlet_value, 0.0)
-        b += _dirichlet_rhs(position, indptr, indices, rows_mask, has_pressure, dirichlet,
-                            value, re_lap, period, volume)[rows]
+        unknown = rows_mask & has_pressure & ~dirichlet
+        b += _dirichlet_rhs(position, indptr, indices, unknown, value, re_lap, period,
+                            volume)[rows]
         b += n0_lap * value[rows]
     a = sp.csr_matrix((a_val, a_idx, a_ptr), shape=(m, m))
     a.has_sorted_indices = False
@@ -267,6 +268,8 @@ def assemble_ppe(position, indptr, indices, has_pressure, dirichlet, number_dens
 
 
 GRADIENTS = ("koshizuka-oka", "plain", "corrected")
+# p at the free-surface particles: Eq. 18's 0, or :func:`half_layer_pressure`
+SURFACE_PRESSURES = ("zero", "half-layer")
 
 
 @nb.njit(parallel=True, cache=True)
