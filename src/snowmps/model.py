@@ -18,6 +18,43 @@ from .physics.viscosity import PAIR_MEANS, VISCOUS_FORMS, VISCOUS_SCHEMES, expli
 from .solvers.linear import SOLVERS
 
 
+# the relaxation coefficient of each source term, as measured (docs/numerics.md, step 5)
+DEFAULT_RELAXATION = {"tanaka-masunaga": 0.01, "koshizuka-oka": 0.2}
+
+# (field, lowest, lowest allowed?, highest, highest allowed?, unit or meaning) for the numbers
+# whose range a typing mistake could leave silently wrong; checked in MPSModel.__post_init__
+_RANGES = (
+    ("density", 0.0, False, np.inf, False, "kg/m^3"),
+    ("courant", 0.0, False, 1.0, True, "(u dt / l0)"),
+    ("gravity_courant", 0.0, False, 1.0, True, "(C_g)"),
+    ("diffusion_number", 0.0, False, 0.5, True, "(D)"),
+    ("max_dt", 0.0, False, np.inf, False, "s"),
+    ("surface_beta", 0.0, False, 1.0, False, "(beta of Eq. 19)"),
+    ("surface_beta_count", 0.0, False, 1.0, True, "(share of n0's neighbour count)"),
+    ("source_relaxation", 0.0, True, 1.0, True, "(gamma or alpha)"),
+    ("compressibility", 0.0, True, np.inf, False, "1/Pa"),
+    ("collision_distance", 0.0, True, 1.0, False, "l0"),
+    ("restitution", 0.0, True, 1.0, True, "(coefficient of restitution)"),
+    ("solver_rtol", 0.0, False, 1.0, False, "(relative residual)"),
+    ("viscous_rtol", 0.0, False, 1.0, False, "(relative residual)"),
+    ("solver_maxiter", 1, True, np.inf, False, "iterations"),
+    ("skin", 0.0, True, 2.0, True, "l0"),
+    ("resort_interval", 1, True, np.inf, False, "list builds"),
+)
+
+
+def _check_range(name, value, lo, lo_ok, hi, hi_ok, unit) -> None:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number, got {value!r}") from None
+    inside = (v >= lo if lo_ok else v > lo) and (v <= hi if hi_ok else v < hi)
+    if not inside or np.isnan(v):
+        low = f"[{lo:g}" if lo_ok else f"({lo:g}"
+        high = "inf)" if np.isinf(hi) else (f"{hi:g}]" if hi_ok else f"{hi:g})")
+        raise ValueError(f"{name} must be in {low}, {high} {unit}, got {value!r}")
+
+
 @dataclass(frozen=True)
 class MPSModel:
     dim: int
@@ -49,7 +86,9 @@ class MPSModel:
     surface_beta: float = 0.97  # beta of Eq. 19
     surface_beta_count: float = 0.85  # neighbour-count guard (Tanaka & Masunaga 2010)
     source_term: str = "tanaka-masunaga"
-    source_relaxation: float = 0.01  # gamma (tanaka-masunaga) or alpha (koshizuka-oka)
+    # gamma (tanaka-masunaga) or alpha (koshizuka-oka); None = the measured default of the
+    # chosen source term, DEFAULT_RELAXATION (docs/numerics.md, step 5)
+    source_relaxation: float | None = None
     compressibility: float = 0.0  # kappa, 1/Pa (Ikeda et al. 2001); 0 = incompressible
     # Eq. 4 as printed ("plain"), with p_min ("koshizuka-oka"), or with the gradient correction
     # ("corrected", exact for a linear p; Khayyer & Gotoh 2011); physics/pressure.py
@@ -100,8 +139,8 @@ class MPSModel:
     def __post_init__(self) -> None:
         if self.dim not in (2, 3):
             raise ValueError(f"dim must be 2 or 3, got {self.dim}")
-        if not self.spacing > 0:
-            raise ValueError(f"spacing must be > 0 m, got {self.spacing}")
+        if not (self.spacing > 0 and np.isfinite(self.spacing)):
+            raise ValueError(f"spacing must be a finite number > 0 m, got {self.spacing}")
         if self.source_term not in SOURCE_TERMS:
             raise ValueError(f"source_term must be one of {SOURCE_TERMS}, got {self.source_term!r}")
         if self.pressure_gradient not in GRADIENTS:
@@ -137,7 +176,7 @@ class MPSModel:
         for name in ("solver", "viscous_solver"):
             if getattr(self, name) not in SOLVERS:
                 raise ValueError(f"{name} must be one of {SOLVERS}, got {getattr(self, name)!r}")
-        if not self.kinematic_viscosity >= 0.0:
+        if not (self.kinematic_viscosity >= 0.0 and np.isfinite(self.kinematic_viscosity)):
             raise ValueError(f"kinematic_viscosity must be >= 0 m^2/s, "
                              f"got {self.kinematic_viscosity}")
         if self.dynamic_stabilisation < 0.0 or not 0.0 < self.ds_relaxation <= 1.0:
@@ -147,7 +186,17 @@ class MPSModel:
                      "preconditioner_radius"):
             if not 1.0 < getattr(self, name) <= 5.0:
                 raise ValueError(f"{name} must be in (1, 5] l0, got {getattr(self, name)}")
-        object.__setattr__(self, "gravity", tuple(float(g) for g in self.gravity))
+        if self.source_relaxation is None:
+            object.__setattr__(self, "source_relaxation", DEFAULT_RELAXATION[self.source_term])
+        for check in _RANGES:
+            _check_range(check[0], getattr(self, check[0]), *check[1:])
+        try:
+            gravity = tuple(float(g) for g in self.gravity)
+        except (TypeError, ValueError):
+            raise ValueError(f"gravity must be 3 numbers (m/s^2), got {self.gravity!r}") from None
+        if len(gravity) != 3 or not all(np.isfinite(gravity)):
+            raise ValueError(f"gravity must be 3 finite numbers (m/s^2), got {self.gravity!r}")
+        object.__setattr__(self, "gravity", gravity)
         for name in ("periodic_lo", "periodic_length"):
             value = getattr(self, name)
             try:
