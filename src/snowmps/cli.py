@@ -7,6 +7,8 @@ A thin layer over the Python API: it parses options, reports errors in one line 
 from __future__ import annotations
 
 import argparse
+import json
+import math
 import sys
 from pathlib import Path
 
@@ -26,8 +28,8 @@ def _positive(name):
             value = float(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
-        if not value > 0:
-            raise argparse.ArgumentTypeError(f"{name} must be > 0, got {text}")
+        if not (value > 0 and math.isfinite(value)):
+            raise argparse.ArgumentTypeError(f"{name} must be a finite number > 0, got {text}")
         return value
     return parse
 
@@ -38,8 +40,8 @@ def _non_negative(name):
             value = float(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
-        if not value >= 0:
-            raise argparse.ArgumentTypeError(f"{name} must be >= 0, got {text}")
+        if not (value >= 0 and math.isfinite(value)):
+            raise argparse.ArgumentTypeError(f"{name} must be a finite number >= 0, got {text}")
         return value
     return parse
 
@@ -224,7 +226,15 @@ def _validate(args) -> int:
         dim = int(dim[0])
     out = args.out or Path("validation") / "output" / args.name
     _check_writable(out)
-    result = modules[kind].run(dim, out, spacing=args.spacing, progress=not args.quiet)
+    from .simulation import SimulationError
+
+    try:
+        result = modules[kind].run(dim, out, spacing=args.spacing, progress=not args.quiet)
+    except SimulationError as e:  # the run itself failed: still one JSON line, and a failure
+        print(json.dumps({"name": args.name, "passed": False, "errors": None,
+                          "error": f"run failed: {e}"}))
+        print(f"snowmps: validation {args.name} failed: the run failed: {e}", file=sys.stderr)
+        return 1
     print(result.json_line())
     return 0 if result.passed else 1
 

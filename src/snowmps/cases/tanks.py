@@ -21,16 +21,74 @@ WATER = dict(density=1000.0, kinematic_viscosity=1.0e-6, pressure_gradient="corr
              surface_pressure="half-layer")
 
 
-def snap(length: float, spacing: float, name: str) -> float:
-    """``length`` rounded to a whole number of particle layers (at least one).
+# a tank's fluid is at least this many particle layers across and deep: coarser, the size
+# snapped to whole layers would differ from the one asked for by up to a quarter
+MIN_TANK_LAYERS = 4
+
+
+def snap(length: float, spacing: float, name: str, minimum: int = 1) -> float:
+    """``length`` rounded to a whole number of particle layers (at least ``minimum``).
 
     Walls sit on the fluid's lattice, so a box whose size is not a multiple of l0 would leave a
     gap or an overlap between fluid and wall; the case uses the snapped size and records it.
+    A length that would round to fewer than ``minimum`` layers is an error naming the spacing
+    that would do, never a silently larger box.
     """
     n = int(np.floor(length / spacing + 0.5))
-    if n < 1:
-        raise ValueError(f"{name} = {length} m is smaller than one particle spacing ({spacing} m)")
+    if n < max(minimum, 1):
+        need = max(minimum, 1)
+        raise ValueError(
+            f"{name} = {length:g} m is {length / spacing:.2g} particle spacings at spacing = "
+            f"{spacing:g} m; it needs at least {need}: use a spacing of at most "
+            f"{length / (need - 0.5):.3g} m")
     return n * spacing
+
+
+# bytes per lattice point that tank_walls allocates while it carves the walls out of their
+# bounding box (positions and depth per axis, float64), beside each kept particle's run cost
+_BOX_BYTES_PER_POINT = 128
+
+
+def _check_fits(fluid_hi, box_lo, box_hi, spacing: float, dim: int, layers: int,
+                periodic_y: bool = False) -> None:
+    """Raise a ValueError naming ``spacing`` when the tank cannot fit in memory.
+
+    Counts are those of the lattice: the fluid block [0, fluid_hi) and the walls, the outer box
+    (open top) less the inner box; memory is the count times the measured run cost per
+    particle (scenario/resources.py) plus the wall carving's transient box. The spacing
+    suggested is the finest that fits 80 % of the memory available."""
+    from ..scenario.resources import BYTES_PER_PARTICLE, available_memory
+
+    def count(lo, hi, l0):
+        n = [max(float(np.floor((h - lo_) / l0 + 0.5)), 1.0) for lo_, h in zip(lo, hi)]
+        if dim == 2:
+            n[1] = 1.0
+        return float(np.prod(n))
+
+    def need(l0):
+        t = layers * l0
+        lo = np.asarray(box_lo, float) - t
+        hi = np.asarray(box_hi, float) + t
+        hi[2] = box_hi[2]
+        if periodic_y or dim == 2:
+            lo[1], hi[1] = box_lo[1], box_hi[1]
+        outer = count(lo, hi, l0)
+        particles = count([0, 0, 0], fluid_hi, l0) + outer - count(box_lo, box_hi, l0)
+        return particles, particles * BYTES_PER_PARTICLE + outer * _BOX_BYTES_PER_POINT
+
+    particles, bytes_needed = need(spacing)
+    have = available_memory()
+    if bytes_needed > have:
+        small, large = spacing, spacing  # bisect on log(l0) for the finest spacing that fits
+        while need(large)[1] > 0.8 * have:
+            large *= 2.0
+        for _ in range(50):
+            mid = np.sqrt(small * large)
+            small, large = (mid, large) if need(mid)[1] > 0.8 * have else (small, mid)
+        raise ValueError(
+            f"spacing = {spacing:g} m needs about {particles:,.0f} particles and "
+            f"{bytes_needed / 2**30:.1f} GiB of memory, but {have / 2**30:.1f} GiB is "
+            f"available; use a spacing of at least {large:.3g} m")
 
 
 def _state(fluid, walls, wall_kind, wall_depth):
@@ -46,8 +104,10 @@ def hydrostatic(dim: int = 2, spacing: float = 0.02, height: float = 0.5, width:
     model = MPSModel(dim=dim, spacing=spacing, **{**WATER, **model_options})
     inner = inner_wall_layers_needed(model.radius_density)
     layers = wall_layers_needed(model.radius_density, model.radius_laplacian, inner)
-    height = snap(height, spacing, "height")
-    width = snap(width, spacing, "width")
+    height = snap(height, spacing, "height", MIN_TANK_LAYERS)
+    width = snap(width, spacing, "width", MIN_TANK_LAYERS)
+    _check_fits([width, width, height], [0, 0, 0], [width, width, height + freeboard * spacing],
+                spacing, dim, layers)
     fluid = lattice_block([0, 0, 0], [width, width, height], spacing, dim)
     walls, wall_kind, wall_depth = tank_walls([0, 0, 0], [width, width, height + freeboard * spacing],
                                               spacing, dim, layers, inner, with_depth=True)
@@ -76,15 +136,19 @@ def dam_break(dim: int = 2, spacing: float = 0.01, a: float = DAM_BREAK_A,
     """
     if periodic_span and dim != 3:
         raise ValueError(f"periodic_span needs dim = 3 (a 2D tank has no span), got dim = {dim}")
-    width = snap(a if width is None else width, spacing, "width")
+    a_snapped = snap(a, spacing, "a", MIN_TANK_LAYERS)
+    width = snap(a if width is None else width, spacing, "width",
+                 MIN_TANK_LAYERS if dim == 3 else 1)
     if periodic_span:
         model_options = {"periodic_length": (0.0, width, 0.0), **model_options}
     model = MPSModel(dim=dim, spacing=spacing, **{**WATER, **model_options})
     inner = inner_wall_layers_needed(model.radius_density)
     layers = wall_layers_needed(model.radius_density, model.radius_laplacian, inner)
-    a = snap(a, spacing, "a")
+    a = a_snapped
     length = snap(tank_length_factor * a, spacing, "tank length")
     tank_height = snap(2.5 * a, spacing, "tank height")
+    _check_fits([a, width, 2 * a], [0, 0, 0], [length, width, tank_height], spacing, dim, layers,
+                periodic_span)
     fluid = lattice_block([0, 0, 0], [a, width, 2 * a], spacing, dim)
     walls, wall_kind, wall_depth = tank_walls([0, 0, 0], [length, width, tank_height], spacing,
                                               dim, layers, inner, with_depth=True,
