@@ -23,9 +23,30 @@ class ValidationResult:
     extra: dict = field(default_factory=dict)
 
     def json_line(self) -> str:
-        return json.dumps({"name": self.name, "passed": bool(self.passed), "errors": self.errors,
+        """One line of strict JSON: a number that could not be measured (NaN, inf) is null."""
+        return json.dumps({"name": self.name, "passed": bool(self.passed),
+                           "errors": _finite_or_none(self.errors),
                            "criteria": self.criteria, "figure": self.figure,
-                           "table": self.table, **self.extra}, default=float)
+                           "table": self.table, **_finite_or_none(self.extra)},
+                          allow_nan=False)
+
+
+def _finite_or_none(value):
+    """``value`` with numpy scalars as Python numbers and non-finite floats as None."""
+    if isinstance(value, dict):
+        return {k: _finite_or_none(v) for k, v in value.items()}
+    if isinstance(value, np.ndarray):
+        return _finite_or_none(value.tolist())
+    if isinstance(value, (list, tuple)):
+        return [_finite_or_none(v) for v in value]
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        return float(value) if np.isfinite(value) else None
+    return value
+
 
 
 def write_table(path: Path, header: list[str], rows: list[list]) -> None:

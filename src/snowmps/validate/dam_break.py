@@ -2,7 +2,8 @@
 
 Pass criterion (issue 2): the surge front Z = z/a against T = t sqrt(2g/a) within 10 % of the
 Martin & Moyce series a = 2.25 in at every measured point with Z below the far wall
-(tank 4a long, as Koshizuka & Oka 1996), and the fluid particle count conserved. The front is
+(tank 4a long, as Koshizuka & Oka 1996), the fluid particle count conserved, and in 3D at
+least 50,000 particles (walls included). The front is
 measured from the back wall, with the front of a particle layer taken at its outer edge
 (+ l0/2): in each section l0 wide across the tank, the leading fluid particle of the body of
 the flow (:meth:`snowmps.simulation.Simulation.body`, detached spray excluded), and the
@@ -31,6 +32,7 @@ from .common import ValidationResult, save_figure, write_result, write_table
 # 0.025 (docs/validation.md), so the validation runs at Courant 0.025.
 STANDARD = {2: dict(spacing=0.005, courant=0.025), 3: dict(spacing=0.01, courant=0.025)}
 TOLERANCE = 0.10
+MIN_PARTICLES_3D = 50_000  # walls included
 
 
 def _read_csv(path):
@@ -100,6 +102,10 @@ def run(dim: int, out_dir: Path, spacing: float | None = None, a: float = DAM_BR
     criteria = dict(max_front_rel_error=f"<= {TOLERANCE}", fluid_particles_final="== initial",
                     compared_points=">= 4")
     passed = bool(rel.size >= 4 and rel.max() <= TOLERANCE and conserved)
+    if dim == 3:  # the issue asks for the 3D run at >= 50,000 particles, walls included
+        errors["particles"] = int(case.state.size)
+        criteria["particles"] = f">= {MIN_PARTICLES_3D}"
+        passed = passed and case.state.size >= MIN_PARTICLES_3D
     name = f"dam-break-{dim}d"
     write_table(out_dir / "front.csv", ["T", "Z_mps", "Z_leading_particle"],
                 [[f"{x:.6g}", f"{y:.6g}", f"{e:.6g}"] for x, y, e in zip(T, Z, Z_edge)])

@@ -79,6 +79,8 @@ def run(dim: int, out_dir: Path, spacing: float | None = None, end_time: float |
     floor_mean = float(floor[settled].mean())
     floor_error = abs(floor_mean - rho_g * height) / (rho_g * height)
     oscillation = float(floor[settled].std() / (rho_g * height))
+    # the amplitude in time: half the peak-to-peak swing of the floor pressure once settled
+    amplitude = float(0.5 * np.ptp(floor[settled]) / (rho_g * height))
     z_layer = (np.arange(n_layers) + 0.5) * l0
     profile = profile_sum / np.maximum(profile_n, 1)
     exact = rho_g * (height - z_layer)
@@ -86,7 +88,8 @@ def run(dim: int, out_dir: Path, spacing: float | None = None, end_time: float |
     max_rise = float((np.max(samples["zmax"]) - z_top0) / l0)
     leaks = int(np.max(samples["leak"]))
     errors = dict(floor_pressure_rel_error=floor_error, profile_rms_rel_error=profile_rms,
-                  floor_pressure_oscillation_rel_std=oscillation, max_rise_l0=max_rise,
+                  floor_pressure_oscillation_rel_std=oscillation,
+                  floor_pressure_oscillation_rel_amplitude=amplitude, max_rise_l0=max_rise,
                   leaked_particles=leaks, floor_pressure_mean_Pa=floor_mean,
                   rho_g_H_Pa=rho_g * height)
     criteria = dict(floor_pressure_rel_error="<= 0.02", profile_rms_rel_error="<= 0.03",
