@@ -512,6 +512,9 @@ class Simulation:
                     rate = self.steps / elapsed
                     bar.set_postfix_str(f"dt={dt:.2e} s, {rate:.1f} steps/s")
                     bar.update(dt)
+            if series is not None and series.entries[-1][0] < self.time - 1e-12:
+                series.write(self.time, self.state)  # the end state, off the output schedule
+                self.snapshot_entries = list(series.entries)
         except OSError as e:  # a full disk, a folder removed under the run
             err = SimulationError(
                 f"writing the output failed at step {self.steps}, t = {self.time:.6g} s "

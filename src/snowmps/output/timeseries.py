@@ -1,4 +1,8 @@
-"""``timeseries.csv``: one row per step, appended and flushed in whole lines."""
+"""``timeseries.csv``: one row per step, appended in whole lines.
+
+The file is line-buffered, so each row reaches the operating system whole at its own step (a
+reader of a running case sees every finished step); it is synced to disk (fsync) at every
+output and checkpoint. A row cut short by a crash is dropped by the readers below."""
 
 from __future__ import annotations
 
@@ -36,10 +40,10 @@ class TimeseriesWriter:
                                  and ln.split(",", 1)[0].isdigit()
                                  and int(ln.split(",", 1)[0]) <= resume_after_step]
             write_text(self.path, "\n".join(keep) + "\n")
-            self._file = open(self.path, "a", newline="")
+            self._file = open(self.path, "a", newline="", buffering=1)
             self._csv = csv.writer(self._file)
             return
-        self._file = open(self.path, "w", newline="")
+        self._file = open(self.path, "w", newline="", buffering=1)
         self._csv = csv.writer(self._file)
         self._csv.writerow(self.columns)
         self.flush()
@@ -71,5 +75,9 @@ def read_timeseries(path: Path) -> dict:
     """Columns of a timeseries.csv as numpy arrays."""
     import numpy as np
 
-    data = np.genfromtxt(path, delimiter=",", names=True)
+    lines = Path(path).read_text().splitlines()
+    fields = lines[0].count(",") if lines else 0
+    # a running or crashed case may end in a row cut short: whole rows only
+    whole = [ln for ln in lines if ln.count(",") == fields and not ln.endswith(",")]
+    data = np.genfromtxt(whole, delimiter=",", names=True)
     return {name: np.atleast_1d(data[name]) for name in data.dtype.names}
