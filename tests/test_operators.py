@@ -26,6 +26,23 @@ def brute_gradient(pos, phi, re, n0, dim):
     return dim / n0 * (f[..., None] * rij).sum(axis=1)
 
 
+def brute_laplacian(pos, phi, re, n0, lam, dim):
+    d = np.linalg.norm(pos[:, None] - pos[None], axis=-1)
+    np.fill_diagonal(d, np.inf)
+    w = np.where(d < re, re / d - 1.0, 0.0)
+    return 2.0 * dim / (lam * n0) * ((phi[None, :] - phi[:, None]) * w).sum(axis=1)
+
+
+def brute_divergence(pos, u, re, n0, dim):
+    rij = pos[None, :, :] - pos[:, None, :]
+    d2 = (rij**2).sum(-1)
+    np.fill_diagonal(d2, np.inf)
+    d = np.sqrt(d2)
+    w = np.where(d < re, re / d - 1.0, 0.0)
+    du = ((u[None, :, :] - u[:, None, :]) * rij).sum(-1)
+    return dim / n0 * (du * w / d2).sum(axis=1)
+
+
 def test_weight_eq3():
     assert weight(0.5, 1.0) == pytest.approx(1.0)
     assert weight(1.0, 1.0) == 0.0
@@ -103,6 +120,39 @@ def test_operators_match_brute_force_on_disordered_particles(dim, rng):
     np.testing.assert_allclose(nd, brute_number_density(pos, re), rtol=1e-12)
     g = gradient(pos, phi, ip, ix, everyone, everyone, re, n0, dim)
     np.testing.assert_allclose(g, brute_gradient(pos, phi, re, n0, dim), rtol=1e-10, atol=1e-10)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_laplacian_and_divergence_match_brute_force_on_disordered_particles(dim, rng):
+    """Eq. 5 and the divergence on a jittered lattice, with the separate Laplacian radius, and
+    with some particles left out as rows or as contributors (walls that take no part)."""
+    pos, _, l0 = _lattice(dim, n=7)
+    pos = pos + rng.normal(scale=0.15 * l0, size=pos.shape) * ([1, 1, 1] if dim == 3 else [1, 0, 1])
+    re_lap = 3.1 * l0
+    c = lattice_constants(l0, re_lap, dim)
+    phi = rng.normal(size=len(pos))
+    u = rng.normal(size=(len(pos), 3)) * ([1, 1, 1] if dim == 3 else [1, 0, 1])
+    ip, ix = build_neighbor_csr(pos, re_lap)
+    everyone = np.ones(len(pos), bool)
+    lap = laplacian(pos, phi[:, None], ip, ix, everyone, everyone, re_lap, c.n0, c.lam, dim)[:, 0]
+    np.testing.assert_allclose(lap, brute_laplacian(pos, phi, re_lap, c.n0, c.lam, dim),
+                               rtol=1e-10, atol=1e-10)
+    re = 2.1 * l0
+    n0 = lattice_constants(l0, re, dim).n0
+    div = divergence(pos, u, ip, ix, everyone, everyone, re, n0, dim)
+    np.testing.assert_allclose(div, brute_divergence(pos, u, re, n0, dim), rtol=1e-10, atol=1e-10)
+    # a particle that does not contribute is absent from its neighbours' sums; a row that is
+    # off is zero
+    contributes = rng.random(len(pos)) > 0.3
+    rows = rng.random(len(pos)) > 0.5
+    lap = laplacian(pos, phi[:, None], ip, ix, rows, contributes, re_lap, c.n0, c.lam, dim)[:, 0]
+    kept = np.flatnonzero(contributes)
+    sub = np.full(len(pos), np.nan)
+    for i in np.flatnonzero(rows):  # brute force over the row and the contributors
+        idx = np.concatenate([[i], kept[kept != i]])
+        sub[i] = brute_laplacian(pos[idx], phi[idx], re_lap, c.n0, c.lam, dim)[0]
+    np.testing.assert_allclose(lap[rows], sub[rows], rtol=1e-10, atol=1e-10)
+    assert np.all(lap[~rows] == 0.0)
 
 
 def _periodic_lattice(dim, nx=20, nz=12, l0=0.1, ny=8):

@@ -24,6 +24,8 @@ def test_run_outputs(tmp_path):
     files = [d.get("file") for d in pvd.iter("DataSet")]
     times = [float(d.get("timestep")) for d in pvd.iter("DataSet")]
     assert len(files) >= 3 and times[0] == 0.0 and times == sorted(times)
+    # 0, 0.02, 0.04 on the schedule, and the end state at 0.05 off it
+    assert times[-1] == pytest.approx(0.05, abs=1e-12) and len(files) == 4
     mesh = meshio.read(tmp_path / files[-1])
     assert mesh.points.shape == (case.state.size, 3)
     for field in ("velocity", "pressure", "number_density", "kind", "particle_id"):
@@ -47,7 +49,7 @@ def test_cli_run_and_bad_input(tmp_path, capsys):
         main(["run", "hydrostatic", "--spacing", "-1"])
     assert exit_info.value.code == 2
     err = capsys.readouterr().err
-    assert "--spacing must be > 0" in err
+    assert "--spacing must be a finite number > 0" in err
     assert "Traceback" not in err
 
 
@@ -80,3 +82,19 @@ def test_atomic_write_replaces_whole_file_with_normal_permissions(tmp_path):
     mask = os.umask(0)
     os.umask(mask)
     assert (target.stat().st_mode & 0o777) == (0o666 & ~mask)
+
+
+def test_timeseries_rows_reach_the_file_at_each_step_and_a_cut_row_is_skipped(tmp_path):
+    from snowmps.output.timeseries import TimeseriesWriter
+
+    w = TimeseriesWriter(tmp_path / "t.csv", columns=("step", "a", "b"))
+    for k in range(1, 4):
+        w.write(dict(step=k, a=0.5 * k, b=2.0))
+        # line-buffered: a reader of the running case sees the step without a flush
+        assert (tmp_path / "t.csv").read_text().splitlines()[-1] == f"{k},{0.5 * k:.10g},2"
+    w._file.write("4,2.0,")  # a crash in the middle of a row
+    w._file.flush()
+    ts = read_timeseries(tmp_path / "t.csv")
+    np.testing.assert_array_equal(ts["step"], [1, 2, 3])
+    np.testing.assert_array_equal(ts["a"], [0.5, 1.0, 1.5])
+    w.close()

@@ -158,3 +158,66 @@ def test_pressure_scheme_options_name_the_field_and_reach_the_model():
     snow = build_model(load_scenario("lab-slope-only"))
     assert (water.pressure_gradient, water.surface_pressure) == ("corrected", "half-layer")
     assert (snow.pressure_gradient, snow.surface_pressure) == ("plain", "zero")
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_free_surface_eq19_flags_exactly_the_outer_layer_of_a_block(dim):
+    """Eq. 19 with beta = 0.97 and the neighbour-count guard (0.85) on a free lattice block:
+    the outer layer is short of about a third of its neighbours, the next one of a single
+    weight of 0.05 (n = 0.99 n0), so exactly the outer layer is surface."""
+    from snowmps.geometry import lattice_block
+    from snowmps.operators import lattice_constants
+
+    l0, n = 0.1, 9
+    pos = lattice_block([0, 0, 0], [n * l0] * 3, l0, dim)
+    re = 2.1 * l0
+    ip, ix = build_neighbor_csr(pos, re)
+    everyone = np.ones(len(pos), bool)
+    nd, cnt = number_density(pos, ip, ix, everyone, everyone, re)
+    lc = lattice_constants(l0, re, dim)
+    surf = detect_free_surface(nd, cnt, everyone, lc.n0, lc.count, 0.97, 0.85)
+    k = np.rint(pos / l0 - 0.5).astype(int)  # lattice index per axis
+    axes = [0, 1, 2] if dim == 3 else [0, 2]
+    outer = np.any((k[:, axes] == 0) | (k[:, axes] == n - 1), axis=1)
+    np.testing.assert_array_equal(surf, outer)
+    # a particle whose density is low but whose neighbours are all there (an interior particle
+    # in a stretched patch) is kept inside by the count guard; without the guard it is surface
+    nd_low = nd.copy()
+    centre = np.flatnonzero(np.all(k[:, axes] == n // 2, axis=1))[0]
+    nd_low[centre] = 0.9 * lc.n0
+    assert not detect_free_surface(nd_low, cnt, everyone, lc.n0, lc.count, 0.97, 0.85)[centre]
+    assert detect_free_surface(nd_low, cnt, everyone, lc.n0, lc.count, 0.97, 1.0)[centre]
+
+
+def test_source_terms_match_their_formulas():
+    """Eq. 18's relaxed source (koshizuka-oka) on a compressed lattice, and the mixed source
+    of Tanaka & Masunaga (2010) with a velocity field of known divergence."""
+    from snowmps.geometry import lattice_block
+    from snowmps.operators import lattice_constants
+    from snowmps.physics.pressure import source_term
+
+    l0, n, dim = 0.1, 9, 3
+    pos = 0.99 * lattice_block([0, 0, 0], [n * l0] * 3, l0, dim)  # compressed by 1 % per axis
+    re = 2.1 * l0
+    ip, ix = build_neighbor_csr(pos, re)
+    everyone = np.ones(len(pos), bool)
+    nd, _ = number_density(pos, ip, ix, everyone, everyone, re)
+    n0 = lattice_constants(l0, re, dim).n0
+    rho, dt = 1000.0, 1e-3
+    u = np.column_stack([0.3 * pos[:, 0], -0.1 * pos[:, 1], 0.5 * pos[:, 2]])  # div u = 0.7
+    k = np.rint(pos / (0.99 * l0) - 0.5).astype(int)
+    inner = np.all((k >= 3) & (k <= n - 4), axis=1)
+    common = dict(position=pos, velocity=u, number_density=nd, indptr=ip, indices=ix,
+                  rows=inner, all_particles=everyone, rho=rho, dt=dt, n0=n0, re=re, dim=dim)
+    density_error = (nd - n0) / n0
+    assert np.all(density_error[inner] > 0.02)  # compressed: the relaxed source pushes out
+    s_ko = source_term("koshizuka-oka", relaxation=0.2, **common)
+    np.testing.assert_allclose(s_ko[inner], -0.2 * rho / dt**2 * density_error[inner],
+                               rtol=1e-12)
+    assert np.all(s_ko[~inner] == 0.0)
+    s_tm = source_term("tanaka-masunaga", relaxation=0.01, **common)
+    # the MPS divergence of a linear field on the (uniformly compressed) lattice is exact up
+    # to the factor n_i / n0 of its normalisation
+    div = 0.7 * nd / n0
+    np.testing.assert_allclose(s_tm[inner], rho / dt * div[inner]
+                               - 0.01 * rho / dt**2 * density_error[inner], rtol=1e-10)
