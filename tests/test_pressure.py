@@ -158,6 +158,15 @@ def test_pressure_scheme_options_name_the_field_and_reach_the_model():
     snow = build_model(load_scenario("lab-slope-only"))
     assert (water.pressure_gradient, water.surface_pressure) == ("corrected", "half-layer")
     assert (snow.pressure_gradient, snow.surface_pressure) == ("plain", "zero")
+    # the source term, its relaxation and beta reach the model from a scenario's [numerics]
+    sc = load_scenario("lab-slope-only")
+    assert (snow.source_term, snow.source_relaxation, snow.surface_beta) == (
+        "tanaka-masunaga", 0.01, 0.97)
+    numerics = sc.numerics.model_copy(update=dict(source_term="koshizuka-oka", surface_beta=0.95))
+    ko = build_model(sc.model_copy(update=dict(numerics=numerics)))
+    assert (ko.source_term, ko.source_relaxation, ko.surface_beta) == ("koshizuka-oka", 0.2, 0.95)
+    with pytest.raises(Exception, match="source_relaxation"):
+        Numerics(source_relaxation=1.5)
 
 
 @pytest.mark.parametrize("dim", [2, 3])

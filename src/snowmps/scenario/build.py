@@ -48,7 +48,8 @@ def build_model(sc: Scenario) -> MPSModel:
         solver=n.pressure_solver, solver_rtol=n.pressure_rtol, viscous_scheme=n.viscous_scheme,
         viscous_form=n.viscous_form, wall_refinement=n.wall_refinement,
         preconditioner_radius=n.preconditioner_radius_l0, pressure_gradient=n.pressure_gradient,
-        surface_pressure=n.surface_pressure)
+        surface_pressure=n.surface_pressure, source_term=n.source_term,
+        source_relaxation=n.source_relaxation, surface_beta=n.surface_beta)
 
 
 def _release(r, t, slope_deg, width, l0, dim, lift):

@@ -76,6 +76,15 @@ class Numerics(Strict):
         "zero", description="p at the free-surface particles: 0, or the pressure half a "
         "layer below the surface ('half-layer', with 'corrected' the water cases' scheme); "
         "docs/validation.md")
+    source_term: Literal["tanaka-masunaga", "koshizuka-oka"] = Field(
+        "tanaka-masunaga", description="source of the pressure Poisson equation: the mixed "
+        "divergence/number-density source (Tanaka & Masunaga 2010) or Eq. 18's relaxed "
+        "number-density source; docs/numerics.md")
+    source_relaxation: float | None = Field(None, ge=0, le=1, description="gamma "
+                                            "(tanaka-masunaga) or alpha (koshizuka-oka); "
+                                            "unset: 0.01 or 0.2, as measured")
+    surface_beta: float = Field(0.97, gt=0, lt=1, description="beta of Eq. 19: a particle "
+                                "with n* < beta n0 (and few neighbours) is free surface")
     wall_refinement: Literal[1, 2] = Field(1, description="2: the wall face at l0/2 spacing "
                                            "against leakage (the paper's Fig. 3; "
                                            "docs/numerics.md)")
