@@ -123,3 +123,33 @@ def test_json_line_is_strict_json_with_null_for_what_was_not_measured():
     data = json.loads(line)
     assert data["errors"] == dict(a=None, b=0.5, c=3, d=[None, 1.0])
     assert data["arr"] == [1.0, None]
+
+
+@pytest.mark.parametrize("builder, kw", [("snow_block", dict(dim=3, spacing=0.004)),
+                                         ("snow_block", dict(dim=2, spacing=0.0005)),
+                                         ("slope_runout", dict(spacing=0.0005))])
+def test_snow_cases_too_large_for_the_memory_are_refused_before_building(builder, kw,
+                                                                         monkeypatch):
+    from snowmps.cases import slope
+    from snowmps.scenario.resources import BYTES_PER_PARTICLE
+
+    monkeypatch.setenv("SNOWMPS_MEMORY_LIMIT_MIB", "100")
+    with pytest.raises(ValueError, match=f"spacing = {kw['spacing']:g} m needs about") as info:
+        getattr(slope, builder)(**kw)
+    fits = float(str(info.value).rsplit("at least ", 1)[1].split(" m")[0])
+    case = getattr(slope, builder)(**{**kw, "spacing": fits})
+    # the estimate is from the dimensions alone: within 20 % of the 80 MiB it aimed at
+    assert 0.6 * 100 * 2**20 < case.state.size * BYTES_PER_PARTICLE < 1.0 * 100 * 2**20
+
+
+def test_cli_turns_an_unforeseen_memory_error_into_one_line(tmp_path, capsys, monkeypatch):
+    from snowmps import cases
+
+    def exhausted(*args, **kwargs):
+        raise MemoryError
+
+    monkeypatch.setattr(cases, "build", exhausted)
+    rc = main(["run", "snow-block", "--spacing", "0.001", "--out", str(tmp_path)])
+    err = capsys.readouterr().err
+    assert rc == 2 and "not enough memory to build or run snow-block at --spacing 0.001 m" in err
+    assert "Traceback" not in err

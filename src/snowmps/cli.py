@@ -389,6 +389,12 @@ def main(argv: list[str] | None = None) -> int:
     except (UsageError, ValueError) as e:
         print(f"snowmps: error: {e}", file=sys.stderr)
         return 2
+    except MemoryError:  # a case without its own estimate (the tanks and scenarios have one)
+        spacing = getattr(args, "spacing", None)
+        hint = f" at --spacing {spacing:g} m; use a coarser spacing" if spacing else ""
+        print(f"snowmps: error: not enough memory to build or run {getattr(args, 'case', '')}"
+              f"{hint}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print("snowmps: interrupted", file=sys.stderr)
         return 130

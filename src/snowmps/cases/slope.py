@@ -16,7 +16,7 @@ from ..geometry import inner_wall_layers_needed, lattice_block, tank_walls, wall
 from ..model import MPSModel
 from ..physics.rheology import Rheology
 from ..state import Kind, ParticleState
-from .base import Case
+from .base import Case, estimated_need, require_memory
 from .tanks import snap
 
 SNOW = dict(density=200.0, viscosity=0.012, adhesive_force=0.0, friction_angle_deg=24.0)
@@ -47,6 +47,12 @@ def snow_block(dim: int = 3, spacing: float = 0.01, slope_deg: float = 35.0,
     length = snap(chute_length, spacing, "chute_length")
     height = snap(2 * block_height, spacing, "chute wall height")
     tc = snap(cover_thickness, spacing, "cover_thickness") if cover_thickness > 0 else 0.0
+    span = w if dim == 3 else 1.0
+    require_memory(estimated_need(
+        volume=lb * span * hb + length * span * tc,
+        wall_area=(length + 2 * height) * span + (2 * length * height + 2 * span * height
+                                                  if dim == 3 else 0.0),
+        layers=layers, dim=dim, box_volume=(length * height * span)), spacing)
     snow = lattice_block([0, 0, tc], [lb, w, tc + hb], spacing, dim)
     cover = lattice_block([0, 0, 0], [length, w, tc], spacing, dim) if tc else np.zeros((0, 3))
     walls, kind, depth = tank_walls([0, 0, 0], [length, w, height], spacing, dim, layers, inner,
@@ -101,6 +107,10 @@ def slope_runout(spacing: float = 0.01, slope_deg: float = 35.0, slope_length: f
     wall_h = 3 * block_height
     xs = [x0, x0, 0.0, runout_length, runout_length]
     zs = [z0 + wall_h, z0, 0.0, 0.0, wall_h]
+    bed_length = float(np.sum(np.hypot(np.diff(xs), np.diff(zs))))
+    require_memory(estimated_need(volume=block_length * block_height
+                                  + bed_length * max(cover_thickness, 0.0),
+                                  wall_area=bed_length, layers=layers, dim=2), spacing)
     walls, kind, depth = profile_bed_2d(xs, zs, spacing, layers, inner)
     cover = np.zeros((0, 3))
     lift = 0.0

@@ -12,7 +12,7 @@ from ..geometry import (inner_wall_layers_needed, lattice_block, tank_walls,
                         wall_layers_needed)
 from ..model import MPSModel
 from ..state import Kind, ParticleState
-from .base import Case
+from .base import Case, require_memory
 
 # The engine's water scheme: the corrected gradient with the half-layer surface pressure
 # keeps a still tank still and its pressure hydrostatic from the surface of the particle
@@ -55,9 +55,8 @@ def _check_fits(fluid_hi, box_lo, box_hi, spacing: float, dim: int, layers: int,
 
     Counts are those of the lattice: the fluid block [0, fluid_hi) and the walls, the outer box
     (open top) less the inner box; memory is the count times the measured run cost per
-    particle (scenario/resources.py) plus the wall carving's transient box. The spacing
-    suggested is the finest that fits 80 % of the memory available."""
-    from ..scenario.resources import BYTES_PER_PARTICLE, available_memory
+    particle (scenario/resources.py) plus the wall carving's transient box."""
+    from ..scenario.resources import BYTES_PER_PARTICLE
 
     def count(lo, hi, l0):
         n = [max(float(np.floor((h - lo_) / l0 + 0.5)), 1.0) for lo_, h in zip(lo, hi)]
@@ -76,19 +75,7 @@ def _check_fits(fluid_hi, box_lo, box_hi, spacing: float, dim: int, layers: int,
         particles = count([0, 0, 0], fluid_hi, l0) + outer - count(box_lo, box_hi, l0)
         return particles, particles * BYTES_PER_PARTICLE + outer * _BOX_BYTES_PER_POINT
 
-    particles, bytes_needed = need(spacing)
-    have = available_memory()
-    if bytes_needed > have:
-        small, large = spacing, spacing  # bisect on log(l0) for the finest spacing that fits
-        while need(large)[1] > 0.8 * have:
-            large *= 2.0
-        for _ in range(50):
-            mid = np.sqrt(small * large)
-            small, large = (mid, large) if need(mid)[1] > 0.8 * have else (small, mid)
-        raise ValueError(
-            f"spacing = {spacing:g} m needs about {particles:,.0f} particles and "
-            f"{bytes_needed / 2**30:.1f} GiB of memory, but {have / 2**30:.1f} GiB is "
-            f"available; use a spacing of at least {large:.3g} m")
+    require_memory(need, spacing)
 
 
 def _state(fluid, walls, wall_kind, wall_depth):
