@@ -392,8 +392,9 @@ def main(argv: list[str] | None = None) -> int:
     except MemoryError:  # a case without its own estimate (the tanks and scenarios have one)
         spacing = getattr(args, "spacing", None)
         hint = f" at --spacing {spacing:g} m; use a coarser spacing" if spacing else ""
-        print(f"snowmps: error: not enough memory to build or run {getattr(args, 'case', '')}"
-              f"{hint}", file=sys.stderr)
+        what = getattr(args, "case", None) or getattr(args, "name", None) or "the case"
+        print(f"snowmps: error: not enough memory to build or run {what}{hint}",
+              file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("snowmps: interrupted", file=sys.stderr)
