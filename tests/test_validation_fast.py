@@ -67,8 +67,8 @@ def test_hydrostatic_3d_coarse(tmp_path):
 def test_dam_break_3d_coarse(tmp_path):
     # a/l0 = 5 (250 fluid, 5,138 particles) at Courant 0.025, to past the far wall. Measured
     # (2026-12-21): max front error 36.7 % (mean of the sections; 26.9 % at a/8, 9.50 % at
-    # the standard a/20), count conserved. It must fail: the front is off, and the issue's
-    # 3D criterion asks for at least 50,000 particles.
+    # a/20, 9.17 % at the standard a/30), count conserved. It must fail: the front is off,
+    # and the 3D criterion asks for at least 50,000 particles.
     r = dam_break.run(3, tmp_path, spacing=0.04, progress=False)
     e = r.errors
     assert e["fluid_particles_final"] == e["fluid_particles"] == 250

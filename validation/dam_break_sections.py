@@ -3,7 +3,7 @@
     python validation/dam_break_sections.py [--width-factor 2] [--end-T 1.3] [--spacing L0]
                                             [OPTION=VALUE ...]
 
-Runs the `dam-break-3d` case (its standard l0 = a/20 unless `--spacing`, Courant 0.025, the
+Runs the `dam-break-3d` case (its standard l0 = a/30 unless `--spacing`, Courant 0.025, the
 tank `width-factor` times a wide) up to T = `end-T` and prints, at each Martin & Moyce time passed, the front of
 every section l0 wide across the tank (leading body particle + l0/2, as the validation) and
 three summaries of them against the experiment: the leading particle of the whole width, the

@@ -29,8 +29,11 @@ from .common import ValidationResult, save_figure, write_result, write_table
 
 # Standard resolution in space and time. The front converges in dt: 2D, l0 = a/40, max front
 # error 16.9 % at Courant 0.2 (the engine default), 12.9 % at 0.1, 11.7 % at 0.05, 9.8 % at
-# 0.025 (docs/validation.md), so the validation runs at Courant 0.025.
-STANDARD = {2: dict(spacing=0.005, courant=0.025), 3: dict(spacing=0.01, courant=0.025)}
+# 0.025 (docs/validation.md), so the validation runs at Courant 0.025. 3D runs at a/30: at
+# a/20 the pass hung on the time-step error (9.50 % at Courant 0.025, 12.18 % at 0.0125), at
+# a/30 it holds at both (8.80 % and 7.39 %, mean of the sections; docs/validation.md, "The
+# 3D standard at a/30").
+STANDARD = {2: dict(spacing=0.005, courant=0.025), 3: dict(spacing=0.2 / 30, courant=0.025)}
 TOLERANCE = 0.10
 MIN_PARTICLES_3D = 50_000  # walls included
 
