@@ -136,8 +136,8 @@ def _figure(path, T, Z, Z_edge, mm_t, mm_z, ko_t, ko_z, dim, spacing, a, n_fluid
 
     fig, ax = plt.subplots(figsize=(6.5, 4.5))
     what = "mean of the sections' fronts" if dim == 3 else "front"
-    ax.plot(T, Z, "-", label=f"snowmps {dim}D, {what} (l0 = {spacing:g} m, {n_fluid} fluid "
-            "particles)")
+    ax.plot(T, Z, "-", label=f"snowmps {dim}D, {what}\n(l0 = {spacing * 1e3:.3g} mm, "
+            f"{n_fluid} fluid particles)")
     if dim == 3:
         ax.plot(T, Z_edge, "--", lw=0.8, label="snowmps 3D, leading particle of the width")
     ax.plot(mm_t, mm_z, "ks", ms=5, label="Martin & Moyce (1952), a = 2.25 in")
@@ -149,6 +149,7 @@ def _figure(path, T, Z, Z_edge, mm_t, mm_z, ko_t, ko_z, dim, spacing, a, n_fluid
     ax.set_xlabel(r"$T = t\sqrt{2g/a}$ (-)")
     ax.set_ylabel(r"$Z = z/a$ (-)")
     ax.set_title(f"Dam break, column a = {a:g} m wide, 2a high")
-    ax.legend(fontsize=8, loc="lower right")
+    # below the axes: inside, every corner hides measured points at some resolution
+    ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2)
     save_figure(fig, path)
     plt.close(fig)
