@@ -9,36 +9,32 @@ from snowmps.operators import (corrected_gradient, divergence, gradient, laplaci
                                lattice_constants, number_density, weight)
 
 
-def brute_number_density(pos, re):
-    d = np.linalg.norm(pos[:, None] - pos[None], axis=-1)
-    np.fill_diagonal(d, np.inf)
-    w = np.where(d < re, re / d - 1.0, 0.0)
-    return w.sum(axis=1)
-
-
-def brute_gradient(pos, phi, re, n0, dim):
+def _brute_pairs(pos, re):
+    """Every pair at once: r_ij = r_j - r_i, |r_ij|^2 (inf on the diagonal) and w_ij (Eq. 3)."""
     rij = pos[None, :, :] - pos[:, None, :]
     d2 = (rij**2).sum(-1)
     np.fill_diagonal(d2, np.inf)
     d = np.sqrt(d2)
-    w = np.where(d < re, re / d - 1.0, 0.0)
+    return rij, d2, np.where(d < re, re / d - 1.0, 0.0)
+
+
+def brute_number_density(pos, re):
+    return _brute_pairs(pos, re)[2].sum(axis=1)
+
+
+def brute_gradient(pos, phi, re, n0, dim):
+    rij, d2, w = _brute_pairs(pos, re)
     f = (phi[None, :] - phi[:, None]) * w / d2
     return dim / n0 * (f[..., None] * rij).sum(axis=1)
 
 
 def brute_laplacian(pos, phi, re, n0, lam, dim):
-    d = np.linalg.norm(pos[:, None] - pos[None], axis=-1)
-    np.fill_diagonal(d, np.inf)
-    w = np.where(d < re, re / d - 1.0, 0.0)
+    w = _brute_pairs(pos, re)[2]
     return 2.0 * dim / (lam * n0) * ((phi[None, :] - phi[:, None]) * w).sum(axis=1)
 
 
 def brute_divergence(pos, u, re, n0, dim):
-    rij = pos[None, :, :] - pos[:, None, :]
-    d2 = (rij**2).sum(-1)
-    np.fill_diagonal(d2, np.inf)
-    d = np.sqrt(d2)
-    w = np.where(d < re, re / d - 1.0, 0.0)
+    rij, d2, w = _brute_pairs(pos, re)
     du = ((u[None, :, :] - u[:, None, :]) * rij).sum(-1)
     return dim / n0 * (du * w / d2).sum(axis=1)
 

@@ -49,7 +49,7 @@ def _check_range(name, value, lo, lo_ok, hi, hi_ok, unit) -> None:
     except (TypeError, ValueError):
         raise ValueError(f"{name} must be a number, got {value!r}") from None
     inside = (v >= lo if lo_ok else v > lo) and (v <= hi if hi_ok else v < hi)
-    if not inside or np.isnan(v):
+    if not inside:  # NaN fails both comparisons
         low = f"[{lo:g}" if lo_ok else f"({lo:g}"
         high = "inf)" if np.isinf(hi) else (f"{hi:g}]" if hi_ok else f"{hi:g})")
         raise ValueError(f"{name} must be in {low}, {high} {unit}, got {value!r}")

@@ -45,36 +45,28 @@ def require_memory(need, spacing: float) -> None:
     ``need(l0)`` gives (particles, bytes) of the case at spacing l0, from its dimensions alone,
     before anything is allocated; the memory available is $SNOWMPS_MEMORY_LIMIT_MIB or the
     system's (scenario/resources.py). The spacing suggested is the finest whose case fits 80 %
-    of it (bisection on log l0; ``need`` falls as l0 grows)."""
-    from ..scenario.resources import available_memory
+    of it."""
+    from ..scenario.resources import available_memory, finest_spacing_that_fits
 
     particles, bytes_needed = need(spacing)
     have = available_memory()
     if bytes_needed <= have:
         return
-    small, large = spacing, spacing
-    while need(large)[1] > 0.8 * have:
-        large *= 2.0
-    for _ in range(50):
-        mid = np.sqrt(small * large)
-        small, large = (mid, large) if need(mid)[1] > 0.8 * have else (small, mid)
+    fits = finest_spacing_that_fits(lambda l0: need(l0)[1], spacing, 0.8 * have)
     raise ValueError(
         f"spacing = {spacing:g} m needs about {particles:,.0f} particles and "
         f"{bytes_needed / 2**30:.1f} GiB of memory, but {have / 2**30:.1f} GiB is available; "
-        f"use a spacing of at least {large:.3g} m")
+        f"use a spacing of at least {fits:.3g} m")
 
 
-def estimated_need(volume: float, wall_area: float, layers: int, dim: int,
-                   box_volume: float = 0.0):
+def estimated_need(volume: float, wall_area: float, layers: int, dim: int):
     """``need`` for :func:`require_memory` from a case's dimensions: particles filling
-    ``volume`` (m^dim; an area in 2D), ``layers`` of wall over ``wall_area`` (m^(dim-1); a
-    length in 2D), each at the measured run cost per particle, plus a transient lattice
-    over ``box_volume`` (m^dim) at 128 B per point (wall carving)."""
+    ``volume`` (m^dim; an area in 2D) and ``layers`` of wall over ``wall_area`` (m^(dim-1); a
+    length in 2D), each at the measured run cost per particle."""
     from ..scenario.resources import BYTES_PER_PARTICLE
 
     def need(l0):
         particles = volume / l0 ** dim + layers * wall_area / l0 ** (dim - 1)
-        return particles, particles * BYTES_PER_PARTICLE + 128.0 * box_volume / l0 ** dim
+        return particles, particles * BYTES_PER_PARTICLE
 
     return need
-

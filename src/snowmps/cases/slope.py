@@ -17,7 +17,7 @@ from ..model import MPSModel
 from ..physics.rheology import Rheology
 from ..state import Kind, ParticleState
 from .base import Case, estimated_need, require_memory
-from .tanks import snap
+from .tanks import check_tank_fits, snap
 
 SNOW = dict(density=200.0, viscosity=0.012, adhesive_force=0.0, friction_angle_deg=24.0)
 
@@ -47,12 +47,8 @@ def snow_block(dim: int = 3, spacing: float = 0.01, slope_deg: float = 35.0,
     length = snap(chute_length, spacing, "chute_length")
     height = snap(2 * block_height, spacing, "chute wall height")
     tc = snap(cover_thickness, spacing, "cover_thickness") if cover_thickness > 0 else 0.0
-    span = w if dim == 3 else 1.0
-    require_memory(estimated_need(
-        volume=lb * span * hb + length * span * tc,
-        wall_area=(length + 2 * height) * span + (2 * length * height + 2 * span * height
-                                                  if dim == 3 else 0.0),
-        layers=layers, dim=dim, box_volume=(length * height * span)), spacing)
+    check_tank_fits([[lb, w, hb], [length, w, tc]] if tc else [[lb, w, hb]], [0, 0, 0],
+                    [length, w, height], spacing, dim, layers)
     snow = lattice_block([0, 0, tc], [lb, w, tc + hb], spacing, dim)
     cover = lattice_block([0, 0, 0], [length, w, tc], spacing, dim) if tc else np.zeros((0, 3))
     walls, kind, depth = tank_walls([0, 0, 0], [length, w, height], spacing, dim, layers, inner,

@@ -35,8 +35,8 @@ def snap(length: float, spacing: float, name: str, minimum: int = 1) -> float:
     that would do, never a silently larger box.
     """
     n = int(np.floor(length / spacing + 0.5))
-    if n < max(minimum, 1):
-        need = max(minimum, 1)
+    need = max(minimum, 1)
+    if n < need:
         raise ValueError(
             f"{name} = {length:g} m is {length / spacing:.2g} particle spacings at spacing = "
             f"{spacing:g} m; it needs at least {need}: use a spacing of at most "
@@ -49,13 +49,14 @@ def snap(length: float, spacing: float, name: str, minimum: int = 1) -> float:
 _BOX_BYTES_PER_POINT = 128
 
 
-def _check_fits(fluid_hi, box_lo, box_hi, spacing: float, dim: int, layers: int,
-                periodic_y: bool = False) -> None:
-    """Raise a ValueError naming ``spacing`` when the tank cannot fit in memory.
+def check_tank_fits(blocks, box_lo, box_hi, spacing: float, dim: int, layers: int,
+                    periodic_y: bool = False) -> None:
+    """Raise a ValueError naming ``spacing`` when a tank cannot fit in memory.
 
-    Counts are those of the lattice: the fluid block [0, fluid_hi) and the walls, the outer box
-    (open top) less the inner box; memory is the count times the measured run cost per
-    particle (scenario/resources.py) plus the wall carving's transient box."""
+    Counts are those of the lattice: the particle blocks (their sizes, m per axis) and the
+    walls of :func:`snowmps.geometry.tank_walls`, the outer box (open top) less the inner box;
+    memory is the count times the measured run cost per particle (scenario/resources.py)
+    plus the wall carving's transient box."""
     from ..scenario.resources import BYTES_PER_PARTICLE
 
     def count(lo, hi, l0):
@@ -72,7 +73,8 @@ def _check_fits(fluid_hi, box_lo, box_hi, spacing: float, dim: int, layers: int,
         if periodic_y or dim == 2:
             lo[1], hi[1] = box_lo[1], box_hi[1]
         outer = count(lo, hi, l0)
-        particles = count([0, 0, 0], fluid_hi, l0) + outer - count(box_lo, box_hi, l0)
+        particles = (sum(count([0, 0, 0], size, l0) for size in blocks)
+                     + outer - count(box_lo, box_hi, l0))
         return particles, particles * BYTES_PER_PARTICLE + outer * _BOX_BYTES_PER_POINT
 
     require_memory(need, spacing)
@@ -93,8 +95,8 @@ def hydrostatic(dim: int = 2, spacing: float = 0.02, height: float = 0.5, width:
     layers = wall_layers_needed(model.radius_density, model.radius_laplacian, inner)
     height = snap(height, spacing, "height", MIN_TANK_LAYERS)
     width = snap(width, spacing, "width", MIN_TANK_LAYERS)
-    _check_fits([width, width, height], [0, 0, 0], [width, width, height + freeboard * spacing],
-                spacing, dim, layers)
+    check_tank_fits([[width, width, height]], [0, 0, 0],
+                    [width, width, height + freeboard * spacing], spacing, dim, layers)
     fluid = lattice_block([0, 0, 0], [width, width, height], spacing, dim)
     walls, wall_kind, wall_depth = tank_walls([0, 0, 0], [width, width, height + freeboard * spacing],
                                               spacing, dim, layers, inner, with_depth=True)
@@ -123,7 +125,7 @@ def dam_break(dim: int = 2, spacing: float = 0.01, a: float = DAM_BREAK_A,
     """
     if periodic_span and dim != 3:
         raise ValueError(f"periodic_span needs dim = 3 (a 2D tank has no span), got dim = {dim}")
-    a_snapped = snap(a, spacing, "a", MIN_TANK_LAYERS)
+    a = snap(a, spacing, "a", MIN_TANK_LAYERS)
     width = snap(a if width is None else width, spacing, "width",
                  MIN_TANK_LAYERS if dim == 3 else 1)
     if periodic_span:
@@ -131,11 +133,10 @@ def dam_break(dim: int = 2, spacing: float = 0.01, a: float = DAM_BREAK_A,
     model = MPSModel(dim=dim, spacing=spacing, **{**WATER, **model_options})
     inner = inner_wall_layers_needed(model.radius_density)
     layers = wall_layers_needed(model.radius_density, model.radius_laplacian, inner)
-    a = a_snapped
     length = snap(tank_length_factor * a, spacing, "tank length")
     tank_height = snap(2.5 * a, spacing, "tank height")
-    _check_fits([a, width, 2 * a], [0, 0, 0], [length, width, tank_height], spacing, dim, layers,
-                periodic_span)
+    check_tank_fits([[a, width, 2 * a]], [0, 0, 0], [length, width, tank_height], spacing, dim,
+                    layers, periodic_span)
     fluid = lattice_block([0, 0, 0], [a, width, 2 * a], spacing, dim)
     walls, wall_kind, wall_depth = tank_walls([0, 0, 0], [length, width, tank_height], spacing,
                                               dim, layers, inner, with_depth=True,

@@ -32,12 +32,9 @@ class TimeseriesWriter:
         if resume_after_step is not None and self.path.exists():
             from .atomic import write_text
 
-            lines = self.path.read_text().splitlines()
-            # whole rows only: a row cut short by a crash or a full disk is dropped
-            fields = len(self.columns) - 1
+            lines = _whole_rows(self.path.read_text().splitlines())
             keep = [lines[0]] + [ln for ln in lines[1:]
-                                 if ln.count(",") == fields
-                                 and ln.split(",", 1)[0].isdigit()
+                                 if ln.split(",", 1)[0].isdigit()
                                  and int(ln.split(",", 1)[0]) <= resume_after_step]
             write_text(self.path, "\n".join(keep) + "\n")
             self._file = open(self.path, "a", newline="", buffering=1)
@@ -65,6 +62,17 @@ FORCE_COLUMNS = ("step", "time_s", "obstacle", "Fx_N", "Fy_N", "Fz_N", "F_N",
                  "peak_pressure_Pa")
 
 
+def _whole_rows(lines: list[str]) -> list[str]:
+    """The header and the rows with all its fields: a running case, or one stopped by a crash
+    or a full disk, may end in a row cut short (no field is ever empty, so a row that ends in
+    a comma was cut too)."""
+    if not lines:
+        return lines
+    fields = lines[0].count(",")
+    return [lines[0]] + [ln for ln in lines[1:]
+                         if ln.count(",") == fields and not ln.endswith(",")]
+
+
 def _fmt(v):
     if isinstance(v, float):
         return f"{v:.10g}"
@@ -75,9 +83,6 @@ def read_timeseries(path: Path) -> dict:
     """Columns of a timeseries.csv as numpy arrays."""
     import numpy as np
 
-    lines = Path(path).read_text().splitlines()
-    fields = lines[0].count(",") if lines else 0
-    # a running or crashed case may end in a row cut short: whole rows only
-    whole = [ln for ln in lines if ln.count(",") == fields and not ln.endswith(",")]
-    data = np.genfromtxt(whole, delimiter=",", names=True)
+    data = np.genfromtxt(_whole_rows(Path(path).read_text().splitlines()), delimiter=",",
+                         names=True)
     return {name: np.atleast_1d(data[name]) for name in data.dtype.names}

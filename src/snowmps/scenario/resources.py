@@ -219,18 +219,17 @@ def available_memory() -> int:
     return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
 
 
-def _coarsening(counts: dict, dim: int, budget: float) -> float:
-    """Factor k >= 1 by which the spacing must grow for the count to fit ``budget``: snow
-    scales as k^-dim, walls and cover (layers of fixed count) as k^-(dim-1)."""
-    volume = counts["snow"] + counts.get("obstacles", 0)
-    surface = counts["walls"] + counts["cover"]
-    lo, hi = 1.0, 2.0
-    while volume / hi ** dim + surface / hi ** (dim - 1) > budget:
-        hi *= 2
+def finest_spacing_that_fits(need_bytes, spacing: float, budget: float) -> float:
+    """The smallest l0 >= ``spacing`` with ``need_bytes(l0) <= budget``, by bisection on
+    log l0 (``need_bytes`` falls as l0 grows); shared by the scenarios and the built-in cases
+    (cases/base.py)."""
+    small, large = spacing, spacing
+    while need_bytes(large) > budget:
+        large *= 2.0
     for _ in range(60):
-        mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if volume / mid ** dim + surface / mid ** (dim - 1) > budget else (lo, mid)
-    return hi
+        mid = np.sqrt(small * large)
+        small, large = (mid, large) if need_bytes(mid) > budget else (small, mid)
+    return large
 
 
 def check_memory(sc: Scenario, base_dir: Path | None = None, dem=None) -> dict:
@@ -239,7 +238,16 @@ def check_memory(sc: Scenario, base_dir: Path | None = None, dem=None) -> dict:
     need = counts["total"] * BYTES_PER_PARTICLE
     have = available_memory()
     if need > have:
-        fits = sc.spacing_m * _coarsening(counts, sc.dim, 0.8 * have / BYTES_PER_PARTICLE)
+        # snow scales as l0^-dim, walls and cover (layers of fixed count) as l0^-(dim-1)
+        volume = counts["snow"] + counts.get("obstacles", 0)
+        surface = counts["walls"] + counts["cover"]
+        d = sc.dim
+
+        def need_bytes(l0):
+            k = l0 / sc.spacing_m
+            return (volume / k ** d + surface / k ** (d - 1)) * BYTES_PER_PARTICLE
+
+        fits = finest_spacing_that_fits(need_bytes, sc.spacing_m, 0.8 * have)
         raise ScenarioError(
             f"spacing_m = {sc.spacing_m:g} m needs about {counts['total']:,} particles and "
             f"{need / 2**30:.1f} GiB of memory, but {have / 2**30:.1f} GiB is available; "

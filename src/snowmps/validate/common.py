@@ -48,7 +48,6 @@ def _finite_or_none(value):
     return value
 
 
-
 def write_table(path: Path, header: list[str], rows: list[list]) -> None:
     with atomic_path(path) as tmp:
         with open(tmp, "w", newline="") as f:
