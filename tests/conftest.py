@@ -2,9 +2,25 @@ import os
 import re
 import shutil
 import subprocess
+from pathlib import Path
 
 import numpy as np
 import pytest
+
+from snowmps.scenario.paths import package_data
+
+# the terrain inputs of the tests: the package's own (the shipped scenarios' AvaFrame track)
+# and the test-only cropped ISeeSnow tracks (tests/data/README.md)
+TERRAIN_ROOTS = (package_data() / "terrain", Path(__file__).parent / "data" / "terrain")
+
+
+def terrain_file(name: str) -> Path:
+    """A terrain input by its path under a terrain folder, e.g.
+    ``avaframe-testCom1DFA/DEM_PF_Topo.asc``; a file in neither folder fails the test."""
+    for root in TERRAIN_ROOTS:
+        if (root / name).is_file():
+            return root / name
+    pytest.fail(f"test input {name} is in none of {', '.join(map(str, TERRAIN_ROOTS))}")
 
 
 @pytest.fixture

@@ -18,8 +18,7 @@ from snowmps.scenario.load import load_scenario, parse_scenario
 from snowmps.scenario.mesh import closed_corners, inside_mesh, read_stl
 from snowmps.state import Kind
 
-DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "terrain"
-needs_data = pytest.mark.skipif(not DATA.is_dir(), reason="../shared/data not beside the repo")
+from conftest import terrain_file
 CHUTE = tomllib.loads(scenario_path("lab-slope-only").read_text())
 LAYERS, INNER = 4, 2  # wall layers and inner-wall layers at the default radii
 
@@ -138,7 +137,6 @@ def test_dam_faces_and_depths_follow_the_cross_section():
     assert exact.max() < LAYERS * l0  # deeper particles left out
 
 
-@needs_data
 def test_avaframe_dam_shapefile_on_the_dem():
     """DAM/dam.shp: PolyLineZ, z = crest elevation (AvaFrame: terrain + dam height), slope 60.
     Under its first vertex the terrain is at 238 m, the crest at 147.5 m: that part of the
@@ -146,14 +144,15 @@ def test_avaframe_dam_shapefile_on_the_dem():
     import shapefile
 
     l0 = 2.0
-    shp = DATA / "avaframe-testCom1DFA/DAM/dam.shp"
+    shp = terrain_file("avaframe-testCom1DFA/DAM/dam.shp")
     line = shapefile.Reader(str(shp)).shapes()[0]
     xy, zc = np.asarray(line.points), np.asarray(line.z)
     data = {"name": "t", "spacing_m": l0, "end_time_s": 0.02,
-            "terrain": {"type": "dem", "path": str(DATA / "avaframe-testCom1DFA/DEM_PF_Topo.asc"),
+            "terrain": {"type": "dem",
+                        "path": str(terrain_file("avaframe-testCom1DFA/DEM_PF_Topo.asc")),
                         "extent_m": [2880, 3520, -4110, -3940]},
             "release": [{"type": "polygon",
-                         "path": str(DATA / "avaframe-testCom1DFA/REL/relParabola.shp")}],
+                         "path": str(terrain_file("avaframe-testCom1DFA/REL/relParabola.shp"))}],
             "cover": {"thickness_m": 2.0},
             "obstacles": [{"type": "wall", "name": "dam", "path": str(shp),
                            "crest_thickness_m": 4.0}]}
@@ -161,7 +160,7 @@ def test_avaframe_dam_shapefile_on_the_dem():
     s = case.state
     w = s.tag == 0
     p = s.position[w]
-    surface = tr.Surface(tr.read_dem(DATA / "avaframe-testCom1DFA/DEM_PF_Topo.asc"))
+    surface = tr.Surface(tr.read_dem(terrain_file("avaframe-testCom1DFA/DEM_PF_Topo.asc")))
     assert case.parameters["obstacles"] == ["dam"] and w.sum() > 1000
     # along the line, within its foot: crest 2 m + 60 deg faces of at most ~11 m height
     d = plan_distance(p[:, :2], xy)
@@ -472,9 +471,8 @@ def test_obstacles_on_a_dem_run_and_report_their_forces(tmp_path):
     assert 0.1 * hydrostatic < fx < hydrostatic and abs(fy) < 1e-3 * fx and abs(fz) < fx
 
 
-@needs_data
-def test_builtin_dam_scenario_builds(monkeypatch):
-    monkeypatch.chdir(Path(__file__).resolve().parents[1])
+def test_builtin_dam_scenario_builds(monkeypatch, tmp_path):
+    monkeypatch.chdir(tmp_path)  # the shipped data is found from any folder
     sc = load_scenario("field-parabola-dam")
     case = build_case(sc, scenario_path("field-parabola-dam").parent)
     s = summary(case)

@@ -1,4 +1,5 @@
-"""DEM terrain and polygon releases from ../shared/data/terrain (read-only inputs)."""
+"""DEM terrain and polygon releases: the package's AvaFrame track (snowmps/data/terrain) and the
+cropped ISeeSnow tracks of tests/data/terrain (read-only inputs, tests/data/README.md)."""
 
 import copy
 from pathlib import Path
@@ -17,45 +18,40 @@ from snowmps.scenario.load import parse_scenario
 from snowmps.simulation import Simulation
 from snowmps.state import Kind
 
-DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "terrain"
-needs_data = pytest.mark.skipif(not DATA.is_dir(), reason="../shared/data not beside the repo")
+from conftest import terrain_file
 
 DEMS = {"avaframe-testCom1DFA/DEM_PF_Topo.asc": (339, 119),
-        "iseesnow/CoulombOnly/DEM_CoulombOnly.asc": (1001, 301),
-        "iseesnow/IdealizedTopo/DEM_IdealizedTopo.asc": (1001, 301),
-        "iseesnow/RealTopo/DEM_RealTopo.asc": (490, 555)}
+        "iseesnow/IdealizedTopo/DEM_IdealizedTopo_crop.asc": (80, 49),
+        "iseesnow/RealTopo/DEM_RealTopo_crop.asc": (135, 107)}
 RELEASES = {"avaframe-testCom1DFA/REL/relParabola.shp": "avaframe-testCom1DFA/DEM_PF_Topo.asc",
-            "iseesnow/CoulombOnly/release1HS.shp": "iseesnow/CoulombOnly/DEM_CoulombOnly.asc",
             "iseesnow/IdealizedTopo/release1HS.shp":
-                "iseesnow/IdealizedTopo/DEM_IdealizedTopo.asc",
-            "iseesnow/RealTopo/relWog.shp": "iseesnow/RealTopo/DEM_RealTopo.asc"}
+                "iseesnow/IdealizedTopo/DEM_IdealizedTopo_crop.asc",
+            "iseesnow/RealTopo/relWog.shp": "iseesnow/RealTopo/DEM_RealTopo_crop.asc"}
 
 
-@needs_data
 @pytest.mark.parametrize("name, shape", DEMS.items())
 def test_every_dem_reads(name, shape):
-    dem = tr.read_dem(DATA / name)
+    dem = tr.read_dem(terrain_file(name))
     assert dem.z.shape == (shape[1], shape[0]) and dem.cellsize == 5.0
     assert np.isfinite(dem.z).mean() > 0.5
     # the header's lower-left corner is the grid's
-    header = dict(line.split()[:2] for line in open(DATA / name).readlines()[:6])
+    header = dict(line.split()[:2] for line in open(terrain_file(name)).readlines()[:6])
     assert dem.bounds[0] == pytest.approx(float(header.get("xllcorner", header.get(
         "xllcenter", 0))), abs=2.5)
 
 
 def _scenario(dem, release, extent, spacing, thickness=None):
-    rel = {"type": "polygon", "path": str(DATA / release)}
+    rel = {"type": "polygon", "path": str(terrain_file(release))}
     if thickness is not None:
         rel["thickness_m"] = thickness
     return {"name": "t", "spacing_m": spacing, "end_time_s": 0.02,
-            "terrain": {"type": "dem", "path": str(DATA / dem), "extent_m": extent},
+            "terrain": {"type": "dem", "path": str(terrain_file(dem)), "extent_m": extent},
             "release": [rel]}
 
 
-@needs_data
 @pytest.mark.parametrize("release, dem", RELEASES.items())
 def test_release_polygons_are_placed_on_the_terrain(release, dem):
-    polys = tr.read_polygons(DATA / release)
+    polys = tr.read_polygons(terrain_file(release))
     poly, thickness = polys[0]
     lo, hi = poly.min(axis=0), poly.max(axis=0)
     extent = [lo[0] - 20, hi[0] + 20, lo[1] - 20, hi[1] + 20]
@@ -63,7 +59,7 @@ def test_release_polygons_are_placed_on_the_terrain(release, dem):
     case = build_case(parse_scenario(_scenario(dem, release, extent, l0)))
     s = case.state
     snow = s.position[s.kind == Kind.MOVING]
-    surface = tr.Surface(tr.read_dem(DATA / dem))
+    surface = tr.Surface(tr.read_dem(terrain_file(dem)))
     # every release particle above a lattice point inside the polygon ...
     base = snow.copy()
     for _ in range(4):  # the foot point b with snow = b + h n(b), by fixed-point iteration
@@ -82,7 +78,6 @@ def test_release_polygons_are_placed_on_the_terrain(release, dem):
     assert len(cKDTree(s.position).query_pairs(0.45 * l0)) == 0
 
 
-@needs_data
 def test_bad_terrain_inputs_name_the_problem(tmp_path):
     dem = "avaframe-testCom1DFA/DEM_PF_Topo.asc"
     rel = "avaframe-testCom1DFA/REL/relParabola.shp"
@@ -100,7 +95,7 @@ def test_bad_terrain_inputs_name_the_problem(tmp_path):
     with pytest.raises(ScenarioError, match="off the terrain"):
         build_case(parse_scenario(off))
     # a DEM with a nodata hole inside the extent
-    lines = open(DATA / dem).read().splitlines()
+    lines = open(terrain_file(dem)).read().splitlines()
     header, rows = lines[:6], [r.split() for r in lines[6:]]
     rows[60][30] = "-9999"
     holed = tmp_path / "holed.asc"
@@ -112,12 +107,11 @@ def test_bad_terrain_inputs_name_the_problem(tmp_path):
         build_case(parse_scenario(h))
 
 
-@needs_data
 def test_geotiff_reads_like_the_ascii_grid(tmp_path):
     import rasterio
     from rasterio.transform import Affine
 
-    dem = tr.read_dem(DATA / "avaframe-testCom1DFA/DEM_PF_Topo.asc")
+    dem = tr.read_dem(terrain_file("avaframe-testCom1DFA/DEM_PF_Topo.asc"))
     x0, _, _, y1 = dem.bounds
     path = tmp_path / "dem.tif"
     with rasterio.open(path, "w", driver="GTiff", height=dem.z.shape[0], width=dem.z.shape[1],
@@ -129,9 +123,8 @@ def test_geotiff_reads_like_the_ascii_grid(tmp_path):
     assert np.allclose(back.z, dem.z, equal_nan=True)
 
 
-@needs_data
-def test_field_scenario_runs_a_few_steps(monkeypatch):
-    monkeypatch.chdir(Path(__file__).resolve().parents[1])
+def test_field_scenario_runs_a_few_steps(monkeypatch, tmp_path):
+    monkeypatch.chdir(tmp_path)  # the shipped data is found from any folder
     case = _scenario_case("field-parabola", end_time=0.05)
     n = case.state.count(Kind.MOVING)
     out = Simulation(case, None, progress=False).run()
@@ -141,26 +134,24 @@ def test_field_scenario_runs_a_few_steps(monkeypatch):
     assert np.isfinite(case.state.position).all()
 
 
-@needs_data
-def test_paper_field_scenario_passes_check(monkeypatch, capsys):
+def test_paper_field_scenario_passes_check(monkeypatch, capsys, tmp_path):
     from snowmps.cli import main
 
-    monkeypatch.chdir(Path(__file__).resolve().parents[1])
+    monkeypatch.chdir(tmp_path)  # the shipped data is found from any folder
     assert main(["check", "field-parabola-paper"]) == 0
     out = capsys.readouterr().out
     assert "1,226,832 particles" in out and "erodible 216,000" in out
 
 
-@needs_data
 def test_field_run_writes_rasters_aligned_with_the_dem(tmp_path, monkeypatch):
     from snowmps.cli import main
 
-    monkeypatch.chdir(Path(__file__).resolve().parents[1])
+    monkeypatch.chdir(tmp_path)  # the shipped data is found from any folder
     out = tmp_path / "field"
     assert main(["run", "field-parabola", "--end-time", "0.3", "--quiet", "--no-figures",
                  "--out", str(out)]) == 0
     pft = tr.read_dem(out / "rasters" / "field-parabola_pft.asc")
-    dem = tr.read_dem(DATA / "avaframe-testCom1DFA/DEM_PF_Topo.asc")
+    dem = tr.read_dem(terrain_file("avaframe-testCom1DFA/DEM_PF_Topo.asc"))
     assert pft.cellsize == dem.cellsize
     # cell centres on the DEM's cell centres
     assert np.allclose((pft.x - dem.x[0]) / dem.cellsize, np.round((pft.x - dem.x[0])
@@ -183,10 +174,10 @@ def _tif(path, dem, crs):
     return path
 
 
-@needs_data
 def test_release_in_another_crs_than_the_dem_is_an_error(tmp_path):
-    dem = tr.read_dem(DATA / "avaframe-testCom1DFA/DEM_PF_Topo.asc")
-    rel = str(DATA / "avaframe-testCom1DFA/REL/relParabola.shp")  # .prj: MGI Austria Lambert
+    dem = tr.read_dem(terrain_file("avaframe-testCom1DFA/DEM_PF_Topo.asc"))
+    # .prj: MGI Austria Lambert
+    rel = str(terrain_file("avaframe-testCom1DFA/REL/relParabola.shp"))
     same = _tif(tmp_path / "same.tif", dem, "EPSG:31287")
     other = _tif(tmp_path / "other.tif", dem, "EPSG:32633")
     ok = _scenario(str(same), rel, [2880, 3000, -4060, -3940], 3.0)
@@ -201,7 +192,6 @@ _FILES = ["avaframe-testCom1DFA/DEM_PF_Topo.asc", "avaframe-testCom1DFA/REL/relP
           "tif", "geojson"]
 
 
-@needs_data
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow,
                                                                   HealthCheck.function_scoped_fixture])
 @given(which=st.sampled_from(_FILES), cut=st.floats(0.0, 1.0),
@@ -216,7 +206,7 @@ def test_corrupted_dem_and_polygon_files_give_one_clean_error(tmp_path_factory, 
 
     tmp = tmp_path_factory.mktemp("corrupt")
     if which == "tif":
-        src = _tif(tmp / "dem.tif", tr.read_dem(DATA / _FILES[0]), "EPSG:31287")
+        src = _tif(tmp / "dem.tif", tr.read_dem(terrain_file(_FILES[0])), "EPSG:31287")
     elif which == "geojson":
         src = tmp / "rel.geojson"
         src.write_text(json.dumps({"type": "FeatureCollection", "features": [
@@ -225,7 +215,7 @@ def test_corrupted_dem_and_polygon_files_give_one_clean_error(tmp_path_factory, 
                                                     [2950, -3990], [2900, -4000]]]}}]}))
     else:
         src = tmp / Path(which).name
-        for f in (DATA / which).parent.glob(Path(which).stem + ".*"):
+        for f in terrain_file(which).parent.glob(Path(which).stem + ".*"):
             shutil.copy(f, tmp / f.name)
     data = bytearray(src.read_bytes())
     data = data[:max(0, int(len(data) * cut))] if cut < 0.98 else data
@@ -242,11 +232,10 @@ def test_corrupted_dem_and_polygon_files_give_one_clean_error(tmp_path_factory, 
         assert "\n" not in str(e) and src.name in str(e)
 
 
-@needs_data
 def test_cover_inside_an_entrainment_polygon(tmp_path):
     """AvaFrame's ENT shapefile as the erodible cover's area: every cover particle stands over
     the polygon, on the terrain, and the cover fills the polygon's part of the extent."""
-    ent = DATA / "avaframe-testCom1DFA/ENT/entParabola.shp"
+    ent = terrain_file("avaframe-testCom1DFA/ENT/entParabola.shp")
     data = _scenario("avaframe-testCom1DFA/DEM_PF_Topo.asc",
                      "avaframe-testCom1DFA/REL/relParabola.shp", [2880, 3300, -4060, -3940], 2.0)
     data["cover"] = {"thickness_m": 2.0, "path": str(ent)}

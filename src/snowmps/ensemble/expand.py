@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 from pydantic import ValidationError
 
-from ..scenario.build import resolve_path
+from ..scenario.paths import resolve_path
 from ..scenario.load import (ScenarioError, format_errors, load_scenario, parse_scenario,
                              read_toml, scenario_path, shipped_names, shipped_path)
 from ..scenario.schema import Scenario

@@ -20,9 +20,10 @@ from ..physics.erosion import ErosionDeposition
 from ..physics.rheology import Rheology
 from ..state import Kind, ParticleState
 from .chute import _across, chute_profile, chute_walls
-from .load import ScenarioError
+from .errors import ScenarioError
 from .ground import ChuteGround, DemGround
 from .obstacles import BUILDERS, PLACED_ON_CHUTE, check_apart, overlaps, place
+from .paths import resolve_path
 from .resources import BYTES_PER_PARTICLE, available_memory, check_memory, read_terrain_dem
 from .schema import Scenario
 
@@ -73,28 +74,13 @@ def _release(r, t, slope_deg, width, l0, dim, lift):
     return pts
 
 
-def resolve_path(name: str, base_dir: Path | None) -> Path:
-    """A data path: absolute, or relative to the scenario's folder, or to the data folder
-    ($SNOWMPS_DATA, else ../shared/data or shared/data from the working directory)."""
-    p = Path(name)
-    if p.is_absolute():
-        return p
-    roots = [base_dir] if base_dir is not None else []
-    if os.environ.get("SNOWMPS_DATA"):
-        roots.append(Path(os.environ["SNOWMPS_DATA"]))
-    roots += [Path.cwd(), Path.cwd().parent / "shared" / "data", Path.cwd() / "shared" / "data"]
-    for root in roots:
-        if (root / p).exists():
-            return root / p
-    return (base_dir or Path.cwd()) / p
-
-
 def resolved(sc: Scenario, base_dir: Path | None) -> dict:
     """The scenario as plain data with every default filled in and its data files as
     absolute paths: what the run's record keeps (output/record.py)."""
     data = sc.model_dump(mode="json")
     if data["terrain"].get("path"):
-        data["terrain"]["path"] = str(resolve_path(data["terrain"]["path"], base_dir).resolve())
+        data["terrain"]["path"] = str(resolve_path(data["terrain"]["path"], base_dir,
+                                                   "terrain.path").resolve())
     for r in (data["release"] + data["obstacles"]
               + ([data["cover"]] if data.get("cover") else [])):
         if r.get("path"):
@@ -281,7 +267,7 @@ def _build_dem_case(sc: Scenario, base_dir: Path | None, dem) -> Case:
             if r.coordinates_m:
                 polys = [(np.asarray(r.coordinates_m, float), None)]
             else:
-                where = resolve_path(r.path, base_dir)
+                where = resolve_path(r.path, base_dir, f"release.{k}.path")
                 polys = tr.read_polygons(where, f"release.{k}.path")
                 _check_crs(dem, tr.polygons_crs(where, f"release.{k}.path"), where,
                            f"release.{k}.path")
@@ -358,7 +344,7 @@ def _in_cover_polygons(c, base_dir, x, y, dem=None) -> np.ndarray:
     if c.coordinates_m is not None:
         polys = [np.asarray(c.coordinates_m, float)]
     else:
-        where = resolve_path(c.path, base_dir)
+        where = resolve_path(c.path, base_dir, "cover.path")
         polys = [p for p, _ in tr.read_polygons(where, "cover.path")]
         if dem is not None:
             _check_crs(dem, tr.polygons_crs(where, "cover.path"), where, "cover.path")

@@ -26,7 +26,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..state import Kind
-from .load import ScenarioError
+from .errors import ScenarioError
 
 
 def _axis(lo, hi, origin, l0):

@@ -8,12 +8,8 @@ from pathlib import Path
 
 from pydantic import ValidationError
 
+from .errors import ScenarioError
 from .schema import Scenario, type_tags
-
-
-class ScenarioError(ValueError):
-    """A scenario that cannot be used; the message names the file, the field and what would be
-    valid."""
 
 
 def shipped_names(folder: str = "scenarios") -> list[str]:

@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from .ground import expand, finish, grid_columns, levels
-from .load import ScenarioError
+from .errors import ScenarioError
 from .terrain import READ_ERRORS
 
 # the columns' shift, in cells: an irrational direction, tiny against a cell

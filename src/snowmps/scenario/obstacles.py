@@ -23,7 +23,8 @@ import numpy as np
 
 from ..state import Kind
 from .ground import finish, levels
-from .load import ScenarioError
+from .errors import ScenarioError
+from .paths import resolve_path
 
 
 def _grid(lo, hi, spacing, dim):
@@ -153,10 +154,8 @@ def place(o, k, ground, l0, inner, layers, base_dir: Path | None) -> Placed:
     if o.type == "wall":
         shape = _wall(o, k, ground, base_dir, what)
     elif o.type == "mesh":
-        from .build import resolve_path
-
-        corners = read_stl(resolve_path(o.path, base_dir), f"obstacles.{k}.path", o.scale,
-                           o.offset_m)
+        corners = read_stl(resolve_path(o.path, base_dir, f"obstacles.{k}.path"),
+                           f"obstacles.{k}.path", o.scale, o.offset_m)
         shape = MeshShape(corners, ground, o.on_terrain, what)
     elif o.type == "box":
         shape = BoxOnGround(o, ground, what)
@@ -168,7 +167,7 @@ def place(o, k, ground, l0, inner, layers, base_dir: Path | None) -> Placed:
 
 
 def _wall(o, k, ground, base_dir, what):
-    from .build import _check_crs, resolve_path
+    from .build import _check_crs
     from .terrain import sidecar_crs
     from .wall import Line, WallShape, check_vertices, face_slopes, read_line
 
@@ -176,7 +175,7 @@ def _wall(o, k, ground, base_dir, what):
         line = Line(np.asarray(o.points_m, float), None, None)
         check_vertices(line.xy, f"obstacles.{k}.points_m")
     else:
-        where = resolve_path(o.path, base_dir)
+        where = resolve_path(o.path, base_dir, f"obstacles.{k}.path")
         line = read_line(where, f"obstacles.{k}.path")
         if ground.crs:
             _check_crs(ground, sidecar_crs(where, f"obstacles.{k}.path"), where,

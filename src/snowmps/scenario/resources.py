@@ -19,7 +19,8 @@ from pathlib import Path
 import numpy as np
 
 from ..geometry import inner_wall_layers_needed, wall_layers_needed
-from .load import ScenarioError
+from .errors import ScenarioError
+from .paths import resolve_path
 from .schema import Scenario
 
 BYTES_PER_PARTICLE = 4500  # measured: 433 MiB peak at 100k particles (docs/performance.md)
@@ -33,11 +34,10 @@ def _polygon_area(xy: np.ndarray) -> float:
 def read_terrain_dem(sc: Scenario, base_dir: Path | None):
     """The scenario's DEM (terrain.path), read once per build and shared by the estimate and
     the build; a TerrainError becomes a ScenarioError."""
-    from .build import resolve_path
     from .terrain import TerrainError, read_dem
 
     try:
-        return read_dem(resolve_path(sc.terrain.path, base_dir))
+        return read_dem(resolve_path(sc.terrain.path, base_dir, "terrain.path"))
     except TerrainError as e:
         raise ScenarioError(str(e)) from None
 
@@ -55,7 +55,6 @@ def _dem_area(sc: Scenario, dem) -> float:
 
 def _release_volume(sc: Scenario, base_dir: Path | None) -> float:
     """Snow volume (m^3; m^2 in 2D) of the release areas, thicknesses in whole layers."""
-    from .build import resolve_path
     from .terrain import TerrainError, read_polygons
 
     l0, t, total = sc.spacing_m, sc.terrain, 0.0
@@ -75,7 +74,8 @@ def _release_volume(sc: Scenario, base_dir: Path | None) -> float:
                       * layered(r.thickness_m or 0))
         else:
             try:
-                polys = read_polygons(resolve_path(r.path, base_dir), f"release.{k}.path")
+                polys = read_polygons(resolve_path(r.path, base_dir, f"release.{k}.path"),
+                                      f"release.{k}.path")
             except TerrainError as e:
                 raise ScenarioError(str(e)) from None
             for poly, attr in polys:
@@ -89,7 +89,6 @@ def _obstacle_volume(o, k: int, sc: Scenario, base_dir: Path | None, layers: int
     """Solid volume (m^3; m^2 in 2D) of an obstacle, an upper bound for its particles: a
     mesh's whole volume (its deep interior is in fact left out), a wall's trapezoid with
     its foundation (``layers`` l0 deep)."""
-    from .build import resolve_path
 
     l0, dim, t = sc.spacing_m, sc.dim, sc.terrain
     if o.type in ("stakes", "board") and t.type != "chute":
@@ -107,7 +106,8 @@ def _obstacle_volume(o, k: int, sc: Scenario, base_dir: Path | None, layers: int
     if o.type == "mesh":
         from .mesh import read_stl
 
-        c = read_stl(resolve_path(o.path, base_dir), f"obstacles.{k}.path", o.scale, o.offset_m)
+        c = read_stl(resolve_path(o.path, base_dir, f"obstacles.{k}.path"), f"obstacles.{k}.path",
+                     o.scale, o.offset_m)
         return abs(float(np.einsum("ij,ij->i", c[:, 0], np.cross(c[:, 1], c[:, 2])).sum()) / 6)
     if o.type == "wall":
         from .wall import face_slopes, read_line
@@ -115,7 +115,8 @@ def _obstacle_volume(o, k: int, sc: Scenario, base_dir: Path | None, layers: int
         if o.points_m is not None:
             xy, crest, slope = np.asarray(o.points_m, float), None, None
         else:
-            line = read_line(resolve_path(o.path, base_dir), f"obstacles.{k}.path")
+            line = read_line(resolve_path(o.path, base_dir, f"obstacles.{k}.path"),
+                             f"obstacles.{k}.path")
             xy, crest, slope = line.xy, line.crest_z, line.slope_deg
         length = float(np.hypot(*np.diff(xy, axis=0).T).sum())
         h = o.height_m
@@ -133,7 +134,6 @@ def _obstacle_volume(o, k: int, sc: Scenario, base_dir: Path | None, layers: int
 
 def _cover_polygon_area(sc: Scenario, base_dir: Path | None) -> float | None:
     """Plan area (m^2) of the cover's polygons, None without polygons."""
-    from .build import resolve_path
     from .terrain import TerrainError, read_polygons
 
     c = sc.cover
@@ -142,7 +142,7 @@ def _cover_polygon_area(sc: Scenario, base_dir: Path | None) -> float | None:
     if c.path is None:
         return None
     try:
-        polys = read_polygons(resolve_path(c.path, base_dir), "cover.path")
+        polys = read_polygons(resolve_path(c.path, base_dir, "cover.path"), "cover.path")
     except TerrainError as e:
         raise ScenarioError(str(e)) from None
     return sum(_polygon_area(np.asarray(p, float)) for p, _ in polys)

@@ -109,8 +109,8 @@ class DemTerrain(Strict):
     Walls are generated only inside ``extent_m``, where the snow can reach; gravity is -z."""
 
     type: Literal["dem"]
-    path: str = Field(min_length=1, description="DEM file, relative to the scenario file (or "
-                      "to the data folder: $SNOWMPS_DATA, ../shared/data)")
+    path: str = Field(min_length=1, description="DEM file, relative to the scenario file's "
+                      "folder, else to the package's data or $SNOWMPS_DATA")
     extent_m: list[float] = Field(min_length=4, max_length=4, description="xmin, xmax, ymin, "
                                   "ymax of the region with walls")
 

@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from .ground import finish, levels
-from .load import ScenarioError
+from .errors import ScenarioError
 from .terrain import READ_ERRORS
 
 _VERTICAL_DEG = 90.0 - 1e-9
