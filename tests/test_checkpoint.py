@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 RUN = ["-m", "snowmps.cli", "run", "slope-runout", "--spacing", "0.02", "--end-time", "1.5",
        "--checkpoint-interval", "0.1", "--quiet", "--no-figures", "--out"]
@@ -38,9 +39,16 @@ def _kill_when_checkpointed(cmd, out, sig):
     return p.wait(timeout=120)
 
 
-def test_sigkill_and_resume_is_bitwise(tmp_path):
-    a, b = tmp_path / "a", tmp_path / "b"
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory):
+    """The run without interruption, which every interrupted one must repeat bit for bit."""
+    a = tmp_path_factory.mktemp("checkpoint") / "a"
     subprocess.run([sys.executable] + RUN + [str(a)], check=True, env=_env())
+    return a
+
+
+def test_sigkill_and_resume_is_bitwise(tmp_path, uninterrupted):
+    a, b = uninterrupted, tmp_path / "b"
     rc = _kill_when_checkpointed(RUN + [str(b)], b, signal.SIGKILL)
     assert rc == -signal.SIGKILL
     assert not (b / "final_state.npz").exists()
@@ -71,7 +79,7 @@ def test_ctrl_c_writes_a_checkpoint_and_says_how_to_resume(tmp_path):
     assert len(list((out / "checkpoints").glob("checkpoint_*.pkl"))) >= 1
 
 
-def test_sigkill_at_random_moments_and_resume_is_bitwise(tmp_path):
+def test_sigkill_at_random_moments_and_resume_is_bitwise(tmp_path, uninterrupted):
     """Two SIGKILLs at seeded random points of the run (before or after a checkpoint), each
     followed by a resume (or a fresh start when no checkpoint was written yet): the end is the
     uninterrupted run. The points are snapshot counts, not wall times, so that a busy machine
@@ -79,8 +87,7 @@ def test_sigkill_at_random_moments_and_resume_is_bitwise(tmp_path):
     import random
 
     rng = random.Random(7)
-    a, b = tmp_path / "a", tmp_path / "b"
-    subprocess.run([sys.executable] + RUN + [str(a)], check=True, env=_env())
+    a, b = uninterrupted, tmp_path / "b"
     n_snap = len(list(a.glob("particles_*.vtu")))
     cmd = RUN + [str(b)]
     kills = 0

@@ -160,11 +160,12 @@ def test_near_list_holds_every_close_pair_in_the_full_lists_order(rng):
     pos = rng.uniform(0, 1, size=(600, 3))
     period = [0.0, 1.0, 0.0]  # near pairs are minimum images too
     nl = NeighborList.build(pos, radius=0.15, skin=0.02, near_radius=0.1, period=period)
+    close = brute_force_neighbors(pos, 0.12, period)
     for i in range(600):
         full = nl.indices[nl.indptr[i]:nl.indptr[i + 1]].tolist()
         near = nl.near_indices[nl.near_indptr[i]:nl.near_indptr[i + 1]].tolist()
         assert near == [j for j in full if j in set(near)]  # same order
-        assert set(near) == brute_force_neighbors(pos, 0.12, period)[i]
+        assert set(near) == close[i]
     moved = pos + rng.uniform(-0.0057, 0.0057, size=pos.shape)  # |d| < skin/2: still valid
     assert not nl.needs_rebuild(moved)
     rows = np.ones(600, dtype=np.bool_)

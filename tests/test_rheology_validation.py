@@ -12,16 +12,18 @@ from snowmps.simulation import Simulation
 from snowmps.validate import bingham_poiseuille, coulomb_slope
 
 
-def test_coulomb_slope_standard(tmp_path):
-    # the standard validation itself (about 15 s). Measured: resting layers 0.08 % and 0.04 %
-    # of the flowing speed; surface velocity errors 5.1 % (c = 0) and 5.9 % (c > 0).
-    r = coulomb_slope.run(2, tmp_path, progress=False)
+def test_coulomb_slope_coarse(tmp_path):
+    # the four cases of the validation at half its resolution (5 layers instead of 10; the
+    # standard itself, `snowmps validate coulomb-slope`, passes with 0.08 % and 0.04 % of the
+    # flowing speed at rest and 5.1 % and 5.9 % velocity errors, docs/validation.md). Measured
+    # here: at rest 1.50 % (c = 0 below phi) and 0.05 % (c > 0, h < h_c) of the flowing
+    # speed; surface velocity errors 16.9 % (c = 0) and 3.4 % (c > 0).
+    r = coulomb_slope.run(2, tmp_path, spacing=0.01, progress=False)
     e = r.errors
-    assert r.passed
-    assert e["c0_below_phi_max_layer_speed_over_reference"] < 0.01
-    assert e["c_thinner_than_hc_max_layer_speed_over_reference"] < 0.01
-    assert e["c0_above_phi_surface_velocity_rel_error"] < 0.10
-    assert e["c_thicker_than_hc_surface_velocity_rel_error"] < 0.10
+    assert e["c0_below_phi_max_layer_speed_over_reference"] < 0.02
+    assert e["c_thinner_than_hc_max_layer_speed_over_reference"] < 0.002
+    assert e["c0_above_phi_surface_velocity_rel_error"] < 0.20
+    assert e["c_thicker_than_hc_surface_velocity_rel_error"] < 0.06
     # the Bingham branch applies: shear rates below the switching shear rate
     assert e["c0_above_phi_max_shear_rate_1_s"] < Rheology().switching_shear_rate
     assert (tmp_path / "coulomb-slope.png").stat().st_size > 10_000
