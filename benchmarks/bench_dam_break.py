@@ -107,7 +107,8 @@ def measure(target: int, steps: int, warmup: int, options: dict, advance_to: flo
                 particle_steps_per_second=n * steps / t_all, seconds_per_step=t_all / steps,
                 fluid_particle_steps_per_second=s.counts()["moving"] * steps / t_all,
                 stage_seconds_per_step={k: v / steps for k, v in totals.items()},
-                solver=m.solver, rtol=m.solver_rtol, mean_iterations=float(np.mean(iters)),
+                solver=m.solvers.solver, rtol=m.solvers.solver_rtol,
+                mean_iterations=float(np.mean(iters)),
                 neighbor_builds=work.builds - builds0,
                 preconditioner_setups=work.solver.setups - setups0,
                 peak_rss_MiB=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)

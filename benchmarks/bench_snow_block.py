@@ -61,8 +61,8 @@ def measure(target, steps, warmup, advance_to, scheme, viscous_solver="amg-cg",
         if k >= warmup:
             t_all += el
             dts.append(dt)
-            limits.append(explicit_limit(float(s.viscosity.max()), m.density, m.spacing,
-                                         m.diffusion_number))
+            limits.append(explicit_limit(float(s.viscosity.max()), m.material.density,
+                                         m.spacing, m.time.diffusion_number))
             viters.append(info.viscous.iterations if info.viscous else 0)
             implicit += info.viscous is not None
             for key, v in info.seconds.items():

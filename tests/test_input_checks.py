@@ -27,7 +27,7 @@ from snowmps.model import DEFAULT_RELAXATION, MPSModel
     ("gravity", (0.0, -9.81), "gravity must be 3 finite numbers"),
     ("gravity", "down", "gravity must be 3 numbers"),
     ("spacing", float("inf"), "spacing must be a finite number > 0"),
-    ("kinematic_viscosity", float("nan"), "kinematic_viscosity must be >= 0"),
+    ("kinematic_viscosity", float("nan"), "kinematic_viscosity must be in [0, inf) m^2/s"),
 ])
 def test_model_rejects_out_of_range_numbers_naming_the_field(field, value, valid):
     with pytest.raises(ValueError) as info:
@@ -36,17 +36,18 @@ def test_model_rejects_out_of_range_numbers_naming_the_field(field, value, valid
 
 
 def test_relaxation_defaults_to_the_measured_value_of_the_chosen_source_term():
-    assert MPSModel(dim=2, spacing=0.01).source_relaxation == 0.01
-    assert MPSModel(dim=2, spacing=0.01, source_term="koshizuka-oka").source_relaxation == 0.2
+    assert MPSModel(dim=2, spacing=0.01).pressure.source_relaxation == 0.01
+    assert MPSModel(dim=2, spacing=0.01,
+                    source_term="koshizuka-oka").pressure.source_relaxation == 0.2
     assert MPSModel(dim=2, spacing=0.01, source_term="koshizuka-oka",
-                    source_relaxation=0.05).source_relaxation == 0.05
+                    source_relaxation=0.05).pressure.source_relaxation == 0.05
     assert DEFAULT_RELAXATION == {"tanaka-masunaga": 0.01, "koshizuka-oka": 0.2}
     # the resolved value is a plain field: copies (checkpoints, option overrides) keep it
     import dataclasses
 
     m = MPSModel(dim=2, spacing=0.01, source_term="koshizuka-oka")
-    assert dataclasses.replace(m, courant=0.1).source_relaxation == 0.2
-    assert dataclasses.replace(m, source_term="tanaka-masunaga").source_relaxation == 0.2
+    assert dataclasses.replace(m, courant=0.1).pressure.source_relaxation == 0.2
+    assert m.with_options(source_term="tanaka-masunaga").pressure.source_relaxation == 0.2
 
 
 def test_a_spacing_too_coarse_for_the_tank_is_an_error_not_a_bigger_tank():

@@ -87,7 +87,7 @@ def test_list_radius_covers_every_kernel_radius():
     assert m.neighbor_radius == pytest.approx(3.5 * m.spacing)
     w = Workspace(m)
     step(case.state, m, w, 1e-3)  # the shear rate asks for 3.5 l0: no error
-    assert w.neighbors.cutoff == pytest.approx((3.5 + m.skin) * m.spacing)
+    assert w.neighbors.cutoff == pytest.approx((3.5 + m.performance.skin) * m.spacing)
     assert w.neighbors.within(m.re_shear_rate)[1] is w.neighbors.indices
     assert MPSModel(dim=2, spacing=0.05).neighbor_radius == pytest.approx(3.1 * 0.05)
 
@@ -133,13 +133,13 @@ def test_spare_rows_in_a_step_give_the_plain_pressures():
     for _ in range(30):
         step(s, m, w, 1e-3)
     plain_state, plain_work = s.copy(), copy.deepcopy(w)
-    plain_work.pressure_rows = lambda has_pressure, inner: has_pressure
+    plain_work.walls.ppe_rows = lambda has_pressure, walls, nb, solver: has_pressure
     plain_work.solver.invalidate()
     info = step(s, m, w, 1e-3)
     plain = step(plain_state, m, plain_work, 1e-3)
     assert not info.solve.rebuilt and plain.solve.rebuilt
     assert info.solve.converged and plain.solve.converged
-    spare = w._ppe_rows & (s.kind == Kind.INNER_WALL) & (plain_state.pressure == 0)
+    spare = w.walls._ppe_rows & (s.kind == Kind.INNER_WALL) & (plain_state.pressure == 0)
     spare &= ~plain_state.free_surface
     assert spare.any()
     assert len(w.solver._hierarchy.levels[0].A.indptr) > (plain_state.pressure != 0).sum()
@@ -160,16 +160,16 @@ def test_rows_stay_while_the_hierarchy_is_kept():
     m, s = case.model, case.state
     w = Workspace(m)
     step(s, m, w, 1e-3)
-    first = w._ppe_rows
+    first = w.walls._ppe_rows
     inner = s.kind == Kind.INNER_WALL
     assert first is not None and (first & inner).sum() < inner.sum()  # not all walls
     for _ in range(3):
         info = step(s, m, w, 1e-3)
         assert not info.solve.rebuilt
-    assert w._ppe_rows is first
+    assert w.walls._ppe_rows is first
     w.solver.invalidate()
     step(s, m, w, 1e-3)
-    assert w._ppe_rows is not first
+    assert w.walls._ppe_rows is not first
 
 
 def test_a_solve_reports_converged_when_its_true_residual_is_within_the_tolerance():

@@ -101,7 +101,7 @@ def test_wall_on_the_chute_lies_along_its_line_and_is_clipped_to_the_channel():
     w = s.tag == 0
     p = s.position[w]
     assert summary(case)["obstacles"] == {"deflector": int(w.sum())} and w.sum() > 100
-    assert case.parameters["obstacles"] == ["deflector"]
+    assert list(case.obstacles) == ["deflector"]
     # vertical faces: every particle within crest/2 + l0/2 of the line, on the runout, in the
     # channel, from the bed up to the crest
     assert plan_distance(p[:, :2], line).max() <= 0.5 * crest + 0.5 * l0 + 1e-9
@@ -161,7 +161,7 @@ def test_avaframe_dam_shapefile_on_the_dem():
     w = s.tag == 0
     p = s.position[w]
     surface = tr.Surface(tr.read_dem(terrain_file("avaframe-testCom1DFA/DEM_PF_Topo.asc")))
-    assert case.parameters["obstacles"] == ["dam"] and w.sum() > 1000
+    assert list(case.obstacles) == ["dam"] and w.sum() > 1000
     # along the line, within its foot: crest 2 m + 60 deg faces of at most ~11 m height
     d = plan_distance(p[:, :2], xy)
     assert d.max() <= 2.0 + 11.0 / np.tan(np.radians(60)) + l0

@@ -3,8 +3,7 @@
 import numpy as np
 import pytest
 
-from snowmps.geometry import (inner_wall_layers_needed, lattice_block, tank_walls,
-                              wall_layers_needed)
+from snowmps.geometry import lattice_block, tank_walls, wall_layout
 from snowmps.model import MPSModel
 from snowmps.neighbors import build_neighbor_csr
 from snowmps.operators import (displacement, divergence, gradient, laplacian, lattice_constants,
@@ -184,8 +183,7 @@ def periodic_still_water(nx=40, nz=10, spacing=0.02, **model_options):
     length = nx * spacing
     model = MPSModel(dim=2, spacing=spacing, periodic_length=(length, 0.0, 0.0),
                      **model_options)
-    inner = inner_wall_layers_needed(model.radius_density)
-    layers = wall_layers_needed(model.radius_density, model.radius_laplacian, inner)
+    inner, layers = wall_layout(model.discretisation)
     height = nz * spacing
     fluid = lattice_block([0, 0, 0], [length, 0, height], spacing, 2)
     walls, wall_kind = tank_walls([0, 0, 0], [length, 0, height + 3 * spacing], spacing, 2,

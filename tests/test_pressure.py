@@ -145,7 +145,7 @@ def test_pressure_scheme_options_name_the_field_and_reach_the_model():
     from snowmps.scenario.load import load_scenario
     from snowmps.scenario.schema import Numerics
 
-    with pytest.raises(ValueError, match="surface_pressure must be 'zero' or 'half-layer'"):
+    with pytest.raises(ValueError, match="surface_pressure must be one of 'zero', 'half-layer'"):
         MPSModel(dim=2, spacing=0.01, surface_pressure="ghost")
     with pytest.raises(ValueError, match="pressure_gradient must be one of"):
         MPSModel(dim=2, spacing=0.01, pressure_gradient="ghost")
@@ -153,18 +153,22 @@ def test_pressure_scheme_options_name_the_field_and_reach_the_model():
         Numerics(surface_pressure="ghost")
     # the tank cases and the water scenario files use the water scheme, snow the plain one
     tank = hydrostatic(dim=2, spacing=0.05).model
-    assert (tank.surface_pressure, tank.pressure_gradient) == ("half-layer", "corrected")
+    assert (tank.pressure.surface_pressure, tank.pressure.pressure_gradient) == (
+        "half-layer", "corrected")
     water = build_model(load_scenario("water-hydrostatic"))
     snow = build_model(load_scenario("lab-slope-only"))
-    assert (water.pressure_gradient, water.surface_pressure) == ("corrected", "half-layer")
-    assert (snow.pressure_gradient, snow.surface_pressure) == ("plain", "zero")
+    assert (water.pressure.pressure_gradient, water.pressure.surface_pressure) == (
+        "corrected", "half-layer")
+    assert (snow.pressure.pressure_gradient, snow.pressure.surface_pressure) == (
+        "plain", "zero")
     # the source term, its relaxation and beta reach the model from a scenario's [numerics]
     sc = load_scenario("lab-slope-only")
-    assert (snow.source_term, snow.source_relaxation, snow.surface_beta) == (
-        "tanaka-masunaga", 0.01, 0.97)
+    p = snow.pressure
+    assert (p.source_term, p.source_relaxation, p.surface_beta) == ("tanaka-masunaga", 0.01, 0.97)
     numerics = sc.numerics.model_copy(update=dict(source_term="koshizuka-oka", surface_beta=0.95))
     ko = build_model(sc.model_copy(update=dict(numerics=numerics)))
-    assert (ko.source_term, ko.source_relaxation, ko.surface_beta) == ("koshizuka-oka", 0.2, 0.95)
+    p = ko.pressure
+    assert (p.source_term, p.source_relaxation, p.surface_beta) == ("koshizuka-oka", 0.2, 0.95)
     with pytest.raises(Exception, match="source_relaxation"):
         Numerics(source_relaxation=1.5)
 

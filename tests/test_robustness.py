@@ -48,13 +48,13 @@ def test_runaway_particles_stop_the_run_with_a_message(tmp_path):
 
 
 def test_cli_reports_a_failed_run_in_one_line(tmp_path, capsys, monkeypatch):
-    from snowmps import simulation
+    from snowmps import checks
     from snowmps.cli import main
 
-    def fail(self, info, speed):
+    def fail(self, sim, info):
         raise SimulationError("non-finite velocity at step 1, t = 0.001 s")
 
-    monkeypatch.setattr(simulation.Simulation, "_check_step", fail)
+    monkeypatch.setattr(checks.FiniteCheck, "__call__", fail)
     rc = main(["run", "dam-break", "--spacing", "0.05", "--end-time", "0.01", "--quiet",
                "--out", str(tmp_path)])
     err = capsys.readouterr().err

@@ -159,7 +159,7 @@ def test_explicit_and_implicit_stress_steps_agree_for_a_small_step():
         step(s, m, Workspace(m), 1e-8)  # (reorders the particles: compare by id)
         moving = s.kind == Kind.MOVING
         out[scheme] = s.velocity[moving, 0][np.argsort(s.particle_id[moving])] - u0
-    body = 1e-8 * m.gravity[0]  # the body force's share of the change
+    body = 1e-8 * m.material.gravity[0]  # the body force's share of the change
     viscous = out["implicit"] - body
     assert np.abs(viscous).max() > 1.0 * body  # the viscous term acts (measured 2.4 x)
     # measured 3 % (the plug's stiffness dt eta'/(rho l0^2) = 0.02, and the solver tolerance)
@@ -170,7 +170,8 @@ def _channel_state(**options):
     """The Bingham Poiseuille channel (tau0 = 10 Pa, eta = 2 Pa s) ready for yield_operator."""
     from snowmps.cases.periodic import bingham_poiseuille
     from snowmps.state import Kind
-    from snowmps.timestep import Workspace, effective_viscosity
+    from snowmps.stages.rheology import effective_viscosity
+    from snowmps.timestep import Workspace
 
     case = bingham_poiseuille(dim=2, spacing=0.005, **options)
     m, s = case.model, case.state
@@ -183,7 +184,7 @@ def _channel_state(**options):
 def test_the_lagged_term_stays_bounded_in_a_rotation():
     # rigid rotation: sqrt(2 D:D) ~ 0 keeps eta_y at m tau0, but the lagged term's stress is
     # taken at |grad u| and stays below tau0 (it was 1e5 Pa at omega = 1/s with sqrt(2 D:D))
-    from snowmps.timestep import yield_operator
+    from snowmps.stages.viscous import yield_operator
 
     case, m, s, work, moving, effective_viscosity = _channel_state()
     nb = work.neighbors
@@ -200,21 +201,21 @@ def test_the_lagged_term_stays_bounded_in_a_rotation():
                                        moving, re=m.re_shear_rate,
                                        n0=m.lattice_shear_rate.n0, dim=2,
                                        wall_depth=s.wall_depth, gap=gap,
-                                       beta_max=m.wall_mirror_beta_max, period=work.period)
+                                       beta_max=m.viscous.wall_mirror_beta_max, period=work.period)
     column_sums = sum(np.abs(gb.T @ np.ones(len(rows))) for gb in g)
     tau0 = case.parameters["yield_stress"]
     assert np.abs(eta[moving]).max() > 1000.0  # eta_y at the start of the step is m tau0
-    assert np.all(np.abs(c).max(axis=1) * m.density <= tau0 * column_sums + 1e-9)
+    assert np.all(np.abs(c).max(axis=1) * m.material.density <= tau0 * column_sums + 1e-9)
 
 
 def test_the_pairs_and_the_particle_stress_share_eta_prime():
-    from snowmps.timestep import pair_viscosity
+    from snowmps.stages.viscous import pair_viscosity
 
     case, m, s, work, moving, _ = _channel_state(yield_pair_fraction=0.2)
     eta0 = m.dynamic_viscosity
     eta = np.where(moving, np.linspace(eta0, 5000.0, s.size), 0.0)
     pairs = pair_viscosity(m, eta, moving)
-    particle = (1.0 - m.yield_pair_fraction) * np.maximum(eta - eta0, 0.0)
+    particle = (1.0 - m.viscous.yield_pair_fraction) * np.maximum(eta - eta0, 0.0)
     assert np.allclose((pairs + particle)[moving], eta[moving], rtol=1e-14)
     assert np.all(pairs[~moving] == 0.0)
 

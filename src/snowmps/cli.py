@@ -8,42 +8,14 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 from pathlib import Path
 
 from .plots.run import FIGURES
+from .usage import UsageError, check_writable, non_negative, positive
 
 VALIDATIONS = ("hydrostatic-2d", "hydrostatic-3d", "dam-break-2d", "dam-break-3d",
                "bingham-poiseuille", "coulomb-slope", "stopping", "erosion-threshold")
-
-
-class UsageError(Exception):
-    pass
-
-
-def _positive(name):
-    def parse(text):
-        try:
-            value = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
-        if not (value > 0 and math.isfinite(value)):
-            raise argparse.ArgumentTypeError(f"{name} must be a finite number > 0, got {text}")
-        return value
-    return parse
-
-
-def _non_negative(name):
-    def parse(text):
-        try:
-            value = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
-        if not (value >= 0 and math.isfinite(value)):
-            raise argparse.ArgumentTypeError(f"{name} must be a finite number >= 0, got {text}")
-        return value
-    return parse
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -55,13 +27,13 @@ def _parser() -> argparse.ArgumentParser:
                                "(snowmps cases)")
     r.add_argument("--dim", type=int, choices=(2, 3), default=None,
                    help="dimension (cases: default 2; scenarios: the file's)")
-    r.add_argument("--spacing", type=_positive("--spacing"), help="particle spacing l0 (m)")
-    r.add_argument("--end-time", type=_positive("--end-time"), help="simulated time (s)")
-    r.add_argument("--output-interval", type=_positive("--output-interval"),
+    r.add_argument("--spacing", type=positive("--spacing"), help="particle spacing l0 (m)")
+    r.add_argument("--end-time", type=positive("--end-time"), help="simulated time (s)")
+    r.add_argument("--output-interval", type=positive("--output-interval"),
                    help="simulated time between VTU snapshots (s)")
     r.add_argument("--out", type=Path, help="output folder (default runs/CASE-DIMd)")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
-    r.add_argument("--checkpoint-interval", type=_positive("--checkpoint-interval"),
+    r.add_argument("--checkpoint-interval", type=positive("--checkpoint-interval"),
                    help="simulated time between checkpoints (s; default 10 output intervals)")
     r.add_argument("--allow-unconverged", action="store_true",
                    help="continue past a pressure or viscous solve that did not converge "
@@ -71,7 +43,7 @@ def _parser() -> argparse.ArgumentParser:
 
     v = sub.add_parser("validate", help="run a validation case, write figure and table")
     v.add_argument("name", choices=VALIDATIONS)
-    v.add_argument("--spacing", type=_positive("--spacing"),
+    v.add_argument("--spacing", type=positive("--spacing"),
                    help="particle spacing l0 (m); default: the standard resolution")
     v.add_argument("--out", type=Path, help="output folder (default validation/output/NAME)")
     v.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -95,7 +67,7 @@ def _parser() -> argparse.ArgumentParser:
     c = sub.add_parser("check", help="validate a scenario without running it, print a summary")
     c.add_argument("scenario", help="scenario file (.toml), built-in scenario, or ensemble "
                                     "file (a .toml with an [ensemble] table)")
-    c.add_argument("--spacing", type=_positive("--spacing"), help="override spacing_m (m)")
+    c.add_argument("--spacing", type=positive("--spacing"), help="override spacing_m (m)")
 
     sc = sub.add_parser("schema", help="print the scenario JSON schema")
     sc.add_argument("--markdown", action="store_true",
@@ -106,22 +78,22 @@ def _parser() -> argparse.ArgumentParser:
     pl.add_argument("what", help="'rheology' or a run folder")
     pl.add_argument("figures", nargs="*", metavar="FIGURE",
                     help=f"for a run folder: some of {', '.join(FIGURES)} (default: all)")
-    pl.add_argument("--times", type=_non_negative("--times"), nargs="+", default=None,
+    pl.add_argument("--times", type=non_negative("--times"), nargs="+", default=None,
                     help="times (s) for the snapshots figure (default 1 2 3 4) and the "
                          "deposit map (default: the end only)")
-    pl.add_argument("--viscosity", type=_non_negative("--viscosity"), default=0.012,
+    pl.add_argument("--viscosity", type=non_negative("--viscosity"), default=0.012,
                     help="plastic viscosity eta (Pa s, default 0.012)")
-    pl.add_argument("--adhesive-force", type=_non_negative("--adhesive-force"), default=100.0,
+    pl.add_argument("--adhesive-force", type=non_negative("--adhesive-force"), default=100.0,
                     help="adhesive force c (Pa, default 100)")
-    pl.add_argument("--friction-angle", type=_non_negative("--friction-angle"), default=24.0,
+    pl.add_argument("--friction-angle", type=non_negative("--friction-angle"), default=24.0,
                     help="inner friction angle phi (degrees, default 24)")
-    pl.add_argument("--pressure", type=_non_negative("--pressure"), default=0.0,
+    pl.add_argument("--pressure", type=non_negative("--pressure"), default=0.0,
                     help="pressure p in tau0 = c + p tan(phi) (Pa, default 0)")
-    pl.add_argument("--stress-growth", type=_positive("--stress-growth"), default=None,
+    pl.add_argument("--stress-growth", type=positive("--stress-growth"), default=None,
                     help="stress growth coefficient m (s, default: the model's)")
-    pl.add_argument("--switching-shear-rate", type=_positive("--switching-shear-rate"),
+    pl.add_argument("--switching-shear-rate", type=positive("--switching-shear-rate"),
                     default=None, help="switching shear rate (1/s, default: the model's)")
-    pl.add_argument("--dilatant-coefficient", type=_positive("--dilatant-coefficient"),
+    pl.add_argument("--dilatant-coefficient", type=positive("--dilatant-coefficient"),
                     default=None, help="k (Pa s^2; default: continuous stress at the switch)")
     pl.add_argument("--out", type=Path, default=Path("rheology.png"),
                     help="PNG to write (a CSV of the curves goes beside it)")
@@ -178,7 +150,7 @@ def _run(args) -> int:
         case = _scenario_case(args.case, args.spacing, args.end_time, args.dim)
         default_out = Path("runs") / case.name
     out = args.out or default_out
-    _check_writable(out)
+    check_writable(out)
     sim = Simulation(case, out, output_interval=args.output_interval, progress=not args.quiet,
                      checkpoint_interval=args.checkpoint_interval,
                      allow_unconverged=args.allow_unconverged, command=args.command_line)
@@ -225,7 +197,7 @@ def _validate(args) -> int:
         kind, dim = args.name.rsplit("-", 1)
         dim = int(dim[0])
     out = args.out or Path("validation") / "output" / args.name
-    _check_writable(out)
+    check_writable(out)
     from .simulation import SimulationError
 
     try:
@@ -320,7 +292,7 @@ def _plot(args) -> int:
     if args.figures:
         raise UsageError("'rheology' takes no figure names")
     defaults = Rheology()
-    _check_writable(args.out.parent if str(args.out.parent) else Path("."))
+    check_writable(args.out.parent if str(args.out.parent) else Path("."))
     png, csv = plot_constitutive_law(
         args.out, viscosity=args.viscosity, adhesive_force=args.adhesive_force,
         friction_angle_deg=args.friction_angle, pressure=args.pressure,
@@ -342,7 +314,7 @@ def _compare(args) -> int:
     from .plots.compare import compare
 
     runs = [_run_folder(r) for r in args.runs]
-    _check_writable(args.out)
+    check_writable(args.out)
     png = compare(runs, args.out)
     print(f"wrote {png} and {png.with_suffix('.csv')}", file=sys.stderr)
     return 0
@@ -360,19 +332,9 @@ def _report(args) -> int:
                          "folder (no ensemble.json); give a folder written by snowmps run or "
                          "snowmps ensemble")
     run = _run_folder(args.folder)
-    _check_writable(run)
+    check_writable(run)
     print(f"wrote {write_report(run)}", file=sys.stderr)
     return 0
-
-
-def _check_writable(folder: Path) -> None:
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        probe = folder / ".snowmps-write-test"
-        probe.write_text("")
-        probe.unlink()
-    except OSError as e:
-        raise UsageError(f"output folder {folder} is not writable: {e.strerror}") from None
 
 
 def main(argv: list[str] | None = None) -> int:

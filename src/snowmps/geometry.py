@@ -30,6 +30,14 @@ def inner_wall_layers_needed(radius_density: float) -> int:
     return max(1, int(np.floor(radius_density - 0.5 + 0.5 - 1e-9)))
 
 
+def wall_layout(discretisation) -> tuple[int, int]:
+    """(inner layers, all layers) of particle walls for the kernel radii of
+    ``discretisation`` (settings.Discretisation)."""
+    inner = inner_wall_layers_needed(discretisation.radius_density)
+    return inner, wall_layers_needed(discretisation.radius_density,
+                                     discretisation.radius_laplacian, inner)
+
+
 def _axis(lo: float, hi: float, spacing: float) -> np.ndarray:
     n = int(round((hi - lo) / spacing))
     return lo + (np.arange(n) + 0.5) * spacing

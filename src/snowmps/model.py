@@ -1,204 +1,95 @@
-"""Frozen model parameters: the numbers the step needs, with the lattice constants resolved.
+"""Frozen model parameters: the numbers the step needs, grouped by concern, with the lattice
+constants resolved.
 
 Defaults follow Saito et al. (2012) and Koshizuka & Oka (1996) unless stated; where this
-project chose a value by measurement, docs/numerics.md says how.
+project chose a value by measurement, docs/numerics.md says how. The groups and every
+parameter's range are declared once in :mod:`snowmps.settings`.
+
+``MPSModel(dim=2, spacing=0.01, courant=0.1)`` names options directly: each option name
+belongs to one group (``settings.option_groups``) and goes there; groups can also be given
+whole (``time=TimeStepping(courant=0.1)``), and an option named beside its group changes that
+field of it. ``model.with_options(courant=0.05)`` is a copy with some options changed.
 """
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields, replace
 
 import numpy as np
 
 from .operators import LatticeConstants, lattice_constants
-from .physics.pressure import GRADIENTS, SOURCE_TERMS, SURFACE_PRESSURES
 from .physics.erosion import ErosionDeposition
+from .physics.pressure import DEFAULT_RELAXATION  # noqa: F401  (re-exported)
 from .physics.rheology import Rheology
-from .physics.viscosity import PAIR_MEANS, VISCOUS_FORMS, VISCOUS_SCHEMES, explicit_limit
-from .solvers.linear import SOLVERS
+from .physics.viscosity import explicit_limit
+from .settings import (Discretisation, Material, Performance, PressureScheme, Solvers,
+                       TimeStepping, ViscousScheme, WallSettings)
+
+# model field -> its group class (the settings groups)
+GROUPS = {"material": Material, "discretisation": Discretisation, "pressure": PressureScheme,
+          "viscous": ViscousScheme, "time": TimeStepping, "solvers": Solvers,
+          "performance": Performance, "walls": WallSettings}
+# option name -> model field of its group
+_OPTION_FIELD = {f.name: group_field for group_field, cls in GROUPS.items()
+                 for f in fields(cls)}
 
 
-# the relaxation coefficient of each source term, as measured (docs/numerics.md, step 5)
-DEFAULT_RELAXATION = {"tanaka-masunaga": 0.01, "koshizuka-oka": 0.2}
-
-# (field, lowest, lowest allowed?, highest, highest allowed?, unit or meaning) for the numbers
-# whose range a typing mistake could leave silently wrong; checked in MPSModel.__post_init__
-_RANGES = (
-    ("density", 0.0, False, np.inf, False, "kg/m^3"),
-    ("courant", 0.0, False, 1.0, True, "(u dt / l0)"),
-    ("gravity_courant", 0.0, False, 1.0, True, "(C_g)"),
-    ("diffusion_number", 0.0, False, 0.5, True, "(D)"),
-    ("max_dt", 0.0, False, np.inf, False, "s"),
-    ("surface_beta", 0.0, False, 1.0, False, "(beta of Eq. 19)"),
-    ("surface_beta_count", 0.0, False, 1.0, True, "(share of n0's neighbour count)"),
-    ("source_relaxation", 0.0, True, 1.0, True, "(gamma or alpha)"),
-    ("compressibility", 0.0, True, np.inf, False, "1/Pa"),
-    ("collision_distance", 0.0, True, 1.0, False, "l0"),
-    ("restitution", 0.0, True, 1.0, True, "(coefficient of restitution)"),
-    ("solver_rtol", 0.0, False, 1.0, False, "(relative residual)"),
-    ("viscous_rtol", 0.0, False, 1.0, False, "(relative residual)"),
-    ("solver_maxiter", 1, True, np.inf, False, "iterations"),
-    ("skin", 0.0, True, 2.0, True, "l0"),
-    ("resort_interval", 1, True, np.inf, False, "list builds"),
-)
-
-
-def _check_range(name, value, lo, lo_ok, hi, hi_ok, unit) -> None:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number, got {value!r}") from None
-    inside = (v >= lo if lo_ok else v > lo) and (v <= hi if hi_ok else v < hi)
-    if not inside:  # NaN fails both comparisons
-        low = f"[{lo:g}" if lo_ok else f"({lo:g}"
-        high = "inf)" if np.isinf(hi) else (f"{hi:g}]" if hi_ok else f"{hi:g})")
-        raise ValueError(f"{name} must be in {low}, {high} {unit}, got {value!r}")
-
-
-@dataclass(frozen=True)
+@dataclass(frozen=True, init=False)
 class MPSModel:
     dim: int
     spacing: float  # l0, m
-    density: float = 1000.0  # rho, kg/m^3
-    kinematic_viscosity: float = 1.0e-6  # nu, m^2/s; rho nu is eta (plastic viscosity)
-    rheology: Rheology = field(default_factory=Rheology)  # eta' of Eq. 22 (physics/rheology)
-    erosion: ErosionDeposition = field(default_factory=ErosionDeposition)  # Eq. 23
-    # explicit, implicit, or auto: explicit while dt <= D l0^2 / nu'_max, else implicit
-    viscous_scheme: str = "auto"
-    # pair viscosity eta_ij of the pairwise form (physics/viscosity.py; the stress form's pairs
-    # use the harmonic mean)
-    viscosity_mean: str = "midpoint"
-    # "stress": the pairs carry the plastic viscosity eta (+ yield_pair_fraction of the rest),
-    # the rest of eta' is a particle stress (physics/stress.py; sharp plug edges, measured in
-    # docs/rheology.md); "pairwise": all of eta' on the pairs (physics/viscosity.py)
-    viscous_form: str = "stress"
-    # with "stress": the share theta of eta_y = eta' - eta left on the pairs, which damps the
-    # null mode of Eq. 4 (a deposit otherwise keeps jittering; physics/stress.py)
-    yield_pair_fraction: float = 0.05
-    # mirrored no-slip walls (Morris et al. 1997): cap of beta = 1 + d_wall / d_fluid; 1 = off
-    wall_mirror_beta_max: float = 6.0
-    viscous_solver: str = "jacobi-cg"  # measured faster than amg-cg (docs/performance.md)
-    viscous_rtol: float = 1e-8
-    gravity: tuple = (0.0, 0.0, -9.81)  # m/s^2
-    radius_density: float = 2.1  # r_e for Eq. 7 and Eq. 4, in units of l0
-    radius_laplacian: float = 3.1  # r_e for Eq. 5, in units of l0
-    radius_shear_rate: float = 2.1  # r_e for the velocity gradient (Eq. 4 on u), in l0
-    surface_beta: float = 0.97  # beta of Eq. 19
-    surface_beta_count: float = 0.85  # neighbour-count guard (Tanaka & Masunaga 2010)
-    source_term: str = "tanaka-masunaga"
-    # gamma (tanaka-masunaga) or alpha (koshizuka-oka); None = the measured default of the
-    # chosen source term, DEFAULT_RELAXATION (docs/numerics.md, step 5)
-    source_relaxation: float | None = None
-    compressibility: float = 0.0  # kappa, 1/Pa (Ikeda et al. 2001); 0 = incompressible
-    # Eq. 4 as printed ("plain"), with p_min ("koshizuka-oka"), or with the gradient correction
-    # ("corrected", exact for a linear p; Khayyer & Gotoh 2011); physics/pressure.py
-    pressure_gradient: str = "plain"
-    # p at the free-surface particles: "zero" (the p = 0 of Eq. 18's surface particles) or
-    # "half-layer", the pressure l0/2 below the surface of the particle volumes
-    # ((l0/2)|grad p| of the last pressure). The water cases (cases/tanks.py, WATER) use
-    # "corrected" + "half-layer"; snow keeps "plain" + "zero", with which the erosion and
-    # deposition model was built (docs/validation.md, "The half-layer surface pressure")
-    surface_pressure: str = "zero"
-    # Dynamic stabilisation (Tsuruta, Khayyer & Gotoh 2013), physics/pressure.py: pairs closer
-    # than this distance (in l0; 0 = off) are pushed apart, momentum-conserving. Needed with
-    # pressure_gradient="plain" (alone it blows up a still tank within 0.2 s) and with
-    # "corrected" (without it the water validations blow up; docs/numerics.md).
-    dynamic_stabilisation: float = 1.0
-    ds_relaxation: float = 0.15  # fraction of (d - r)/dt restored per step (1 = original DS)
-    clip_negative_pressure: bool = True
-    collision_distance: float = 0.5  # in units of l0
-    restitution: float = 0.2
-    courant: float = 0.2
-    gravity_courant: float = 0.03  # C_g in dt <= C_g sqrt(l0 / |g|)
-    diffusion_number: float = 0.1  # dt <= D l0^2 / nu while viscosity is explicit
-    max_dt: float = 0.01  # s (the paper's maximum time step)
-    solver: str = "amg-cg"
-    # r_e (in l0) of the PPE that amg-cg builds its hierarchy on: the sparser 2.1 l0 matrix
-    # preconditions the 3.1 l0 system at half the cost (docs/performance.md); the system
-    # solved is unchanged. >= radius_laplacian: the system's own matrix.
-    preconditioner_radius: float = 2.1
-    solver_rtol: float = 1e-8
-    solver_maxiter: int = 2000
-    # Fig. 3 (Saito et al. 2012): 2 = the wall layer facing the snow completed to l0/2 along
-    # the wall against leakage by volume-less guards (geometry.refine_wall_face); 1 = the
-    # plain layout of Fig. 2. Applied when a Case is built.
-    wall_refinement: int = 1
-    # inner walls take part in the pressure equation only where the snow can reach them
-    active_walls_only: bool = True
-    skin: float = 0.3  # Verlet skin of the neighbour list, in units of l0
-    resort_interval: int = 20  # reorder particles by cell every this many list builds
-    # Periodic boundaries (minimum image, docs/numerics.md): along axis k with
-    # periodic_length[k] = L > 0 (m) the domain is [periodic_lo[k], periodic_lo[k] + L) and
-    # wraps; 0 = not periodic. L must be at least 3 x (largest radius + skin).
-    periodic_lo: tuple = (0.0, 0.0, 0.0)  # m
-    periodic_length: tuple = (0.0, 0.0, 0.0)  # m
+    material: Material
+    rheology: Rheology  # eta' of Eq. 22 (physics/rheology.py)
+    erosion: ErosionDeposition  # Eq. 23 (physics/erosion.py)
+    discretisation: Discretisation
+    pressure: PressureScheme
+    viscous: ViscousScheme
+    time: TimeStepping
+    solvers: Solvers
+    performance: Performance
+    walls: WallSettings
+    # Periodic boundaries (minimum image, docs/numerics.md), part of a case's geometry: along
+    # axis k with periodic_length[k] = L > 0 (m) the domain is [periodic_lo[k],
+    # periodic_lo[k] + L) and wraps; 0 = not periodic. L must be at least 3 x (largest
+    # radius + skin).
+    periodic_lo: tuple
+    periodic_length: tuple
     lattice_density: LatticeConstants = field(init=False)
     lattice_laplacian: LatticeConstants = field(init=False)
     lattice_shear_rate: LatticeConstants = field(init=False)
 
-    def __post_init__(self) -> None:
-        if self.dim not in (2, 3):
-            raise ValueError(f"dim must be 2 or 3, got {self.dim}")
-        if not (self.spacing > 0 and np.isfinite(self.spacing)):
-            raise ValueError(f"spacing must be a finite number > 0 m, got {self.spacing}")
-        if self.source_term not in SOURCE_TERMS:
-            raise ValueError(f"source_term must be one of {SOURCE_TERMS}, got {self.source_term!r}")
-        if self.pressure_gradient not in GRADIENTS:
-            raise ValueError(f"pressure_gradient must be one of {GRADIENTS}, "
-                             f"got {self.pressure_gradient!r}")
-        if self.surface_pressure not in SURFACE_PRESSURES:
-            raise ValueError("surface_pressure must be "
-                             f"{' or '.join(map(repr, SURFACE_PRESSURES))}, "
-                             f"got {self.surface_pressure!r}")
-        if not isinstance(self.erosion, ErosionDeposition):
+    def __init__(self, dim: int, spacing: float, *, rheology: Rheology | None = None,
+                 erosion: ErosionDeposition | None = None, periodic_lo=(0.0, 0.0, 0.0),
+                 periodic_length=(0.0, 0.0, 0.0), **options) -> None:
+        groups = {name: options.pop(name, None) for name in GROUPS}
+        changes: dict = {name: {} for name in GROUPS}
+        for name, value in options.items():
+            if name not in _OPTION_FIELD:
+                raise ValueError(f"unknown model option {name!r}; valid: "
+                                 f"{', '.join(sorted(_OPTION_FIELD))}")
+            changes[_OPTION_FIELD[name]][name] = value
+        for name, cls in GROUPS.items():
+            group = groups[name]
+            if group is not None and not isinstance(group, cls):
+                raise ValueError(f"{name} must be a {cls.__name__}, got {type(group).__name__}")
+            group = cls(**changes[name]) if group is None else replace(group, **changes[name])
+            object.__setattr__(self, name, group)
+        rheology = Rheology() if rheology is None else rheology
+        erosion = ErosionDeposition() if erosion is None else erosion
+        if not isinstance(rheology, Rheology):
+            raise ValueError(f"rheology must be a Rheology, got {type(rheology).__name__}")
+        if not isinstance(erosion, ErosionDeposition):
             raise ValueError("erosion must be an ErosionDeposition, "
-                             f"got {type(self.erosion).__name__}")
-        if not isinstance(self.rheology, Rheology):
-            raise ValueError(f"rheology must be a Rheology, got {type(self.rheology).__name__}")
-        if self.viscous_scheme not in VISCOUS_SCHEMES:
-            raise ValueError(f"viscous_scheme must be one of {VISCOUS_SCHEMES}, "
-                             f"got {self.viscous_scheme!r}")
-        if self.viscous_form not in VISCOUS_FORMS:
-            raise ValueError(f"viscous_form must be one of {VISCOUS_FORMS}, "
-                             f"got {self.viscous_form!r}")
-        if not 0.0 <= self.yield_pair_fraction <= 1.0:
-            raise ValueError("yield_pair_fraction must be in [0, 1] (0: all of eta' - eta as a "
-                             f"particle stress), got {self.yield_pair_fraction}")
-        if self.wall_refinement not in (1, 2):
-            raise ValueError("wall_refinement must be 1 (plain walls, Fig. 2) or 2 (face layer "
-                             f"at l0/2 against leakage, Fig. 3), got {self.wall_refinement!r}")
-        if not self.wall_mirror_beta_max >= 1.0:
-            raise ValueError("wall_mirror_beta_max must be >= 1 (1 = plain zero-velocity walls), "
-                             f"got {self.wall_mirror_beta_max}")
-        if self.viscosity_mean not in PAIR_MEANS:
-            raise ValueError(f"viscosity_mean must be one of {PAIR_MEANS}, "
-                             f"got {self.viscosity_mean!r}")
-        for name in ("solver", "viscous_solver"):
-            if getattr(self, name) not in SOLVERS:
-                raise ValueError(f"{name} must be one of {SOLVERS}, got {getattr(self, name)!r}")
-        if not (self.kinematic_viscosity >= 0.0 and np.isfinite(self.kinematic_viscosity)):
-            raise ValueError(f"kinematic_viscosity must be >= 0 m^2/s, "
-                             f"got {self.kinematic_viscosity}")
-        if self.dynamic_stabilisation < 0.0 or not 0.0 < self.ds_relaxation <= 1.0:
-            raise ValueError("dynamic_stabilisation must be >= 0 l0 and ds_relaxation in (0, 1], "
-                             f"got {self.dynamic_stabilisation}, {self.ds_relaxation}")
-        for name in ("radius_density", "radius_laplacian", "radius_shear_rate",
-                     "preconditioner_radius"):
-            if not 1.0 < getattr(self, name) <= 5.0:
-                raise ValueError(f"{name} must be in (1, 5] l0, got {getattr(self, name)}")
-        if self.source_relaxation is None:
-            object.__setattr__(self, "source_relaxation", DEFAULT_RELAXATION[self.source_term])
-        for check in _RANGES:
-            _check_range(check[0], getattr(self, check[0]), *check[1:])
-        try:
-            gravity = tuple(float(g) for g in self.gravity)
-        except (TypeError, ValueError):
-            raise ValueError(f"gravity must be 3 numbers (m/s^2), got {self.gravity!r}") from None
-        if len(gravity) != 3 or not all(np.isfinite(gravity)):
-            raise ValueError(f"gravity must be 3 finite numbers (m/s^2), got {self.gravity!r}")
-        object.__setattr__(self, "gravity", gravity)
-        for name in ("periodic_lo", "periodic_length"):
-            value = getattr(self, name)
+                             f"got {type(erosion).__name__}")
+        object.__setattr__(self, "rheology", rheology)
+        object.__setattr__(self, "erosion", erosion)
+        if dim not in (2, 3):
+            raise ValueError(f"dim must be 2 or 3, got {dim}")
+        if not (isinstance(spacing, (int, float)) and spacing > 0 and np.isfinite(spacing)):
+            raise ValueError(f"spacing must be a finite number > 0 m, got {spacing}")
+        object.__setattr__(self, "dim", int(dim))
+        object.__setattr__(self, "spacing", float(spacing))
+        for name, value in (("periodic_lo", periodic_lo), ("periodic_length", periodic_length)):
             try:
                 value = tuple(float(v) for v in value)
             except (TypeError, ValueError):
@@ -209,26 +100,29 @@ class MPSModel:
         if any(length < 0.0 for length in self.periodic_length):
             raise ValueError("periodic_length must be >= 0 m on every axis (0 = not periodic), "
                              f"got {self.periodic_length}")
-        cutoff = self.neighbor_radius + self.skin * self.spacing
+        cutoff = self.neighbor_radius + self.performance.skin * self.spacing
         for k, length in enumerate(self.periodic_length):
             if length > 0.0 and np.floor(length / cutoff) < 3:
                 raise ValueError(
                     f"periodic_length[{k}] = {length:g} m is too short: a periodic length must "
                     f"be at least 3 x (largest radius + skin) = {3 * cutoff:g} m")
-        object.__setattr__(self, "lattice_density",
-                           lattice_constants(self.spacing, self.re_density, self.dim))
-        object.__setattr__(self, "lattice_laplacian",
-                           lattice_constants(self.spacing, self.re_laplacian, self.dim))
-        object.__setattr__(self, "lattice_shear_rate",
-                           lattice_constants(self.spacing, self.re_shear_rate, self.dim))
+        for name, radius in (("lattice_density", self.re_density),
+                             ("lattice_laplacian", self.re_laplacian),
+                             ("lattice_shear_rate", self.re_shear_rate)):
+            object.__setattr__(self, name, lattice_constants(self.spacing, radius, self.dim))
+
+    def with_options(self, **options) -> "MPSModel":
+        """A copy with the named options (or groups, rheology, erosion) changed."""
+        return replace(self, **options)
 
     @property
     def neighbor_radius(self) -> float:
         """The neighbour list's radius (m, without the skin): the largest distance any kernel
         of the step looks at (r_e, r_e,lap, the shear-rate radius, the collision and
         stabilisation distances, and the erosion contact distance when erosion is on)."""
-        reach = [self.radius_density, self.radius_laplacian, self.radius_shear_rate,
-                 self.collision_distance, self.dynamic_stabilisation]
+        k, p = self.discretisation, self.pressure
+        reach = [k.radius_density, k.radius_laplacian, k.radius_shear_rate,
+                 p.collision_distance, p.dynamic_stabilisation]
         if self.erosion.enabled:
             reach.append(self.erosion.contact_distance)
         return max(reach) * self.spacing
@@ -237,19 +131,19 @@ class MPSModel:
     def particle_stress(self) -> bool:
         """True when the step writes the yield part of eta' as a particle stress
         (``viscous_form = "stress"`` with a non-Newtonian law; physics/stress.py)."""
-        return self.viscous_form == "stress" and not self.rheology.is_newtonian
+        return self.viscous.viscous_form == "stress" and not self.rheology.is_newtonian
 
     @property
     def re_density(self) -> float:
-        return self.radius_density * self.spacing
+        return self.discretisation.radius_density * self.spacing
 
     @property
     def re_shear_rate(self) -> float:
-        return self.radius_shear_rate * self.spacing
+        return self.discretisation.radius_shear_rate * self.spacing
 
     @property
     def re_laplacian(self) -> float:
-        return self.radius_laplacian * self.spacing
+        return self.discretisation.radius_laplacian * self.spacing
 
     @property
     def law_parameters(self) -> np.ndarray:
@@ -259,7 +153,7 @@ class MPSModel:
     @property
     def dynamic_viscosity(self) -> float:
         """eta = rho nu (Pa s): the Newtonian or plastic viscosity of Eqs. 20-22."""
-        return self.density * self.kinematic_viscosity
+        return self.material.dynamic_viscosity
 
     @property
     def particle_volume(self) -> float:
@@ -268,11 +162,11 @@ class MPSModel:
 
     @property
     def particle_mass(self) -> float:
-        return self.density * self.particle_volume
+        return self.material.density * self.particle_volume
 
     @property
     def gravity_vector(self) -> np.ndarray:
-        return np.array(self.gravity)
+        return np.array(self.material.gravity)
 
     @property
     def period(self) -> np.ndarray:
@@ -303,22 +197,25 @@ class MPSModel:
           switches to the implicit solve whenever dt exceeds that limit, so it does not cap
           dt; "implicit" never does.
         """
-        dt = self.max_dt
+        t = self.time
+        dt = t.max_dt
         if max_speed > 0:
-            dt = min(dt, self.courant * self.spacing / max_speed)
-        g = float(np.linalg.norm(self.gravity))
+            dt = min(dt, t.courant * self.spacing / max_speed)
+        g = float(np.linalg.norm(self.material.gravity))
         if g > 0:
-            dt = min(dt, self.gravity_courant * np.sqrt(self.spacing / g))
-        if self.viscous_scheme == "explicit":
+            dt = min(dt, t.gravity_courant * np.sqrt(self.spacing / g))
+        if self.viscous.viscous_scheme == "explicit":
             eta = self.dynamic_viscosity if max_viscosity is None else max_viscosity
-            dt = min(dt, explicit_limit(eta, self.density, self.spacing, self.diffusion_number))
+            dt = min(dt, explicit_limit(eta, self.material.density, self.spacing,
+                                        t.diffusion_number))
         return float(dt)
 
     def as_dict(self) -> dict:
-        d = asdict(self)
-        d["rheology"] = asdict(self.rheology)
-        d["erosion"] = asdict(self.erosion)
-        d["lattice_density"] = asdict(self.lattice_density)
-        d["lattice_laplacian"] = asdict(self.lattice_laplacian)
-        d["lattice_shear_rate"] = asdict(self.lattice_shear_rate)
+        """Plain data of every setting, by group (``summary.json``'s ``model``)."""
+        d = {"dim": self.dim, "spacing": self.spacing}
+        for name in ("material", "rheology", "erosion", *list(GROUPS)[1:]):
+            d[name] = asdict(getattr(self, name))
+        d["periodic_lo"], d["periodic_length"] = self.periodic_lo, self.periodic_length
+        for name in ("lattice_density", "lattice_laplacian", "lattice_shear_rate"):
+            d[name] = asdict(getattr(self, name))
         return d

@@ -21,12 +21,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..geometry import (inner_wall_layers_needed, lattice_block, periodic_slab_walls,
-                        wall_layers_needed)
+from ..geometry import lattice_block, periodic_slab_walls, wall_layout
+from ..case import Case
 from ..model import MPSModel
 from ..physics.rheology import Rheology
 from ..state import Kind, ParticleState
-from .base import Case
+from ..walls import prepare_state
 from .tanks import snap
 
 PERIOD_CELLS = 12  # channel length in l0: the neighbour search needs >= 3 cells of r_lap + skin
@@ -62,8 +62,7 @@ def bingham_poiseuille(dim: int = 2, spacing: float = 0.005, half_width: float =
     model = MPSModel(dim=dim, spacing=spacing, density=density,
                      kinematic_viscosity=viscosity / density,
                      gravity=(force / density, 0.0, 0.0), **kw)
-    inner = inner_wall_layers_needed(model.radius_density)
-    layers = wall_layers_needed(model.radius_density, model.radius_laplacian, inner)
+    inner, layers = wall_layout(model.discretisation)
     fluid = lattice_block([0, 0, 0], [length, y_len or length, 2 * h], spacing, dim)
     bed = periodic_slab_walls(length, y_len, 0.0, spacing, dim, layers, inner, below=True)
     lid = periodic_slab_walls(length, y_len, 2 * h, spacing, dim, layers, inner, below=False)
@@ -71,7 +70,8 @@ def bingham_poiseuille(dim: int = 2, spacing: float = 0.005, half_width: float =
         name="bingham-poiseuille",
         description=f"{dim}D Bingham channel 2H = {2 * h} m, tau0 = {yield_stress} Pa, "
                     f"eta = {viscosity} Pa s, periodic in x",
-        model=model, state=_state(fluid, [bed, lid]), end_time=end_time,
+        model=model, state=prepare_state(_state(fluid, [bed, lid]), model),
+        end_time=end_time,
         output_interval=end_time / 10,
         parameters=dict(half_width=h, body_force=force, yield_stress=yield_stress,
                         viscosity=viscosity, density=density, length=length,
@@ -96,15 +96,15 @@ def slope_layer(dim: int = 2, spacing: float = 0.005, depth: float = 0.05,
     model = MPSModel(dim=dim, spacing=spacing, density=density,
                      kinematic_viscosity=viscosity / density,
                      gravity=(g * np.sin(theta), 0.0, -g * np.cos(theta)), **kw)
-    inner = inner_wall_layers_needed(model.radius_density)
-    layers = wall_layers_needed(model.radius_density, model.radius_laplacian, inner)
+    inner, layers = wall_layout(model.discretisation)
     fluid = lattice_block([0, 0, 0], [length, y_len or length, h], spacing, dim)
     bed = periodic_slab_walls(length, y_len, 0.0, spacing, dim, layers, inner, below=True)
     return Case(
         name="slope-layer",
         description=f"{dim}D layer {h} m deep on a {slope_deg} deg slope, c = {adhesive_force}"
                     f" Pa, phi = {friction_angle_deg} deg, periodic along the slope",
-        model=model, state=_state(fluid, [bed]), end_time=end_time,
+        model=model, state=prepare_state(_state(fluid, [bed]), model),
+        end_time=end_time,
         output_interval=end_time / 10,
         parameters=dict(depth=h, slope_deg=slope_deg, density=density, viscosity=viscosity,
                         adhesive_force=adhesive_force, friction_angle_deg=friction_angle_deg,

@@ -12,11 +12,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..geometry import inner_wall_layers_needed, lattice_block, tank_walls, wall_layers_needed
+from ..geometry import lattice_block, tank_walls, wall_layout
+from ..case import Case
+from ..memory import estimated_need, require_memory
 from ..model import MPSModel
 from ..physics.rheology import Rheology
 from ..state import Kind, ParticleState
-from .base import Case, estimated_need, require_memory
+from ..walls import prepare_state
 from .tanks import check_tank_fits, snap
 
 SNOW = dict(density=200.0, viscosity=0.012, adhesive_force=0.0, friction_angle_deg=24.0)
@@ -39,8 +41,7 @@ def snow_block(dim: int = 3, spacing: float = 0.01, slope_deg: float = 35.0,
     model = MPSModel(dim=dim, spacing=spacing, density=SNOW["density"],
                      kinematic_viscosity=SNOW["viscosity"] / SNOW["density"],
                      gravity=(g * np.sin(theta), 0.0, -g * np.cos(theta)), **kw)
-    inner = inner_wall_layers_needed(model.radius_density)
-    layers = wall_layers_needed(model.radius_density, model.radius_laplacian, inner)
+    inner, layers = wall_layout(model.discretisation)
     lb = snap(block_length, spacing, "block_length")
     hb = snap(block_height, spacing, "block_height")
     w = snap(width, spacing, "width")
@@ -62,7 +63,8 @@ def snow_block(dim: int = 3, spacing: float = 0.01, slope_deg: float = 35.0,
         name="snow-block",
         description=f"{dim}D snow block {lb} x {w} x {hb} m on a {slope_deg} deg chute "
                     f"{length} m long ({rheology})",
-        model=model, state=state, end_time=end_time, output_interval=0.1,
+        model=model, state=prepare_state(state, model), end_time=end_time,
+        output_interval=0.1,
         parameters=dict(slope_deg=slope_deg, block_length=lb, block_height=hb, width=w,
                         chute_length=length, **SNOW, rheology=rheology,
                         cover_thickness=tc),
@@ -96,8 +98,7 @@ def slope_runout(spacing: float = 0.01, slope_deg: float = 35.0, slope_length: f
     model = MPSModel(dim=2, spacing=spacing, density=SNOW["density"],
                      kinematic_viscosity=SNOW["viscosity"] / SNOW["density"],
                      gravity=(0.0, 0.0, -9.81), **kw)
-    inner = inner_wall_layers_needed(model.radius_density)
-    layers = wall_layers_needed(model.radius_density, model.radius_laplacian, inner)
+    inner, layers = wall_layout(model.discretisation)
     a = np.radians(slope_deg)
     x0, z0 = -slope_length * np.cos(a), slope_length * np.sin(a)
     wall_h = 3 * block_height
@@ -130,7 +131,8 @@ def slope_runout(spacing: float = 0.01, slope_deg: float = 35.0, slope_length: f
         description=f"2D snow block {block_length} x {block_height} m on a {slope_deg} deg "
                     f"slope {slope_length} m long with a {runout_length} m flat runout "
                     f"({rheology}, erosion-deposition {'on' if erosion else 'off'})",
-        model=model, state=state, end_time=end_time, output_interval=0.1,
+        model=model, state=prepare_state(state, model), end_time=end_time,
+        output_interval=0.1,
         flow_direction=np.array([1.0, 0.0, 0.0]), front_origin=float(x0),
         parameters=dict(slope_deg=slope_deg, slope_length=slope_length,
                         runout_length=runout_length, block_length=block_length,

@@ -8,11 +8,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..geometry import (inner_wall_layers_needed, lattice_block, tank_walls,
-                        wall_layers_needed)
+from ..geometry import lattice_block, tank_walls, wall_layout
+from ..case import Case
+from ..memory import BYTES_PER_PARTICLE, require_memory
 from ..model import MPSModel
 from ..state import Kind, ParticleState
-from .base import Case, require_memory
+from ..walls import prepare_state
 
 # The engine's water scheme: the corrected gradient with the half-layer surface pressure
 # keeps a still tank still and its pressure hydrostatic from the surface of the particle
@@ -57,7 +58,6 @@ def check_tank_fits(blocks, box_lo, box_hi, spacing: float, dim: int, layers: in
     walls of :func:`snowmps.geometry.tank_walls`, the outer box (open top) less the inner box;
     memory is the count times the measured run cost per particle (scenario/resources.py)
     plus the wall carving's transient box."""
-    from ..scenario.resources import BYTES_PER_PARTICLE
 
     def count(lo, hi, l0):
         n = [max(float(np.floor((h - lo_) / l0 + 0.5)), 1.0) for lo_, h in zip(lo, hi)]
@@ -91,8 +91,7 @@ def hydrostatic(dim: int = 2, spacing: float = 0.02, height: float = 0.5, width:
                 end_time: float = 2.0, **model_options) -> Case:
     """Still water of depth ``height`` (m) in a tank ``width`` (m) wide (and deep in 3D)."""
     model = MPSModel(dim=dim, spacing=spacing, **{**WATER, **model_options})
-    inner = inner_wall_layers_needed(model.radius_density)
-    layers = wall_layers_needed(model.radius_density, model.radius_laplacian, inner)
+    inner, layers = wall_layout(model.discretisation)
     height = snap(height, spacing, "height", MIN_TANK_LAYERS)
     width = snap(width, spacing, "width", MIN_TANK_LAYERS)
     check_tank_fits([[width, width, height]], [0, 0, 0],
@@ -103,7 +102,8 @@ def hydrostatic(dim: int = 2, spacing: float = 0.02, height: float = 0.5, width:
     return Case(
         name="hydrostatic",
         description=f"{dim}D still water {height} m deep in a {width} m tank",
-        model=model, state=_state(fluid, walls, wall_kind, wall_depth), end_time=end_time,
+        model=model, end_time=end_time,
+        state=prepare_state(_state(fluid, walls, wall_kind, wall_depth), model),
         output_interval=end_time / 20,
         parameters=dict(height=height, width=width, wall_layers=layers),
     )
@@ -131,8 +131,7 @@ def dam_break(dim: int = 2, spacing: float = 0.01, a: float = DAM_BREAK_A,
     if periodic_span:
         model_options = {"periodic_length": (0.0, width, 0.0), **model_options}
     model = MPSModel(dim=dim, spacing=spacing, **{**WATER, **model_options})
-    inner = inner_wall_layers_needed(model.radius_density)
-    layers = wall_layers_needed(model.radius_density, model.radius_laplacian, inner)
+    inner, layers = wall_layout(model.discretisation)
     length = snap(tank_length_factor * a, spacing, "tank length")
     tank_height = snap(2.5 * a, spacing, "tank height")
     check_tank_fits([[a, width, 2 * a]], [0, 0, 0], [length, width, tank_height], spacing, dim,
@@ -144,7 +143,8 @@ def dam_break(dim: int = 2, spacing: float = 0.01, a: float = DAM_BREAK_A,
     return Case(
         name="dam-break",
         description=f"{dim}D dam break, water column {a} m x {2 * a} m in a {length} m tank",
-        model=model, state=_state(fluid, walls, wall_kind, wall_depth), end_time=end_time,
+        model=model, end_time=end_time,
+        state=prepare_state(_state(fluid, walls, wall_kind, wall_depth), model),
         output_interval=0.02,
         parameters=dict(a=a, tank_length=length, width=width, tank_height=tank_height,
                         wall_layers=layers, periodic_span=periodic_span),

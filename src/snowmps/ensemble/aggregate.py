@@ -26,31 +26,10 @@ from pathlib import Path
 import numpy as np
 
 from ..output.atomic import read_json, write_text
+from ..output.figures import write_table
 from ..output.rasters import Grid, write_asc, write_tif
-
-FIELDS = {"pft": ("pft_m", "peak flow depth", "m"), "pfv": ("pfv_m_s", "peak speed", "m/s"),
-          "ppr": ("ppr_kpa", "peak pressure (rho u^2)", "kPa")}
-OUTPUTS = {"runout_m": "runout (m)", "peak_speed_m_s": "peak speed (m/s)",
-           "deposit_volume_m3": "deposit volume (m³)",
-           "retained_mass_kg": "mass retained upstream of the obstacles (kg)"}
-
-
-def read_raster(path: Path) -> tuple[Grid, np.ndarray]:
-    """An ESRI ASCII raster written by a run: its grid (CRS from the GeoTIFF beside it, if
-    any) and values with row 0 at the lowest y."""
-    from ..scenario.terrain import read_dem
-
-    d = read_dem(path)
-    crs = None
-    tif = path.with_suffix(".tif")
-    if tif.is_file():
-        import rasterio
-
-        with rasterio.open(tif) as src:
-            crs = src.crs.to_string() if src.crs else None
-    h = 0.5 * d.cellsize
-    return Grid(float(d.x[0] - h), float(d.y[0] - h), d.cellsize, len(d.x), len(d.y), crs), d.z
-
+from . import plots
+from .fields import FIELDS, OUTPUTS, read_raster  # noqa: F401  (re-exported)
 
 def _same(a: Grid, b: Grid) -> bool:
     return (a.nx, a.ny, a.crs) == (b.nx, b.ny, b.crs) and np.allclose(
@@ -148,7 +127,6 @@ def members_table(rec: dict) -> tuple[list[str], list[dict]]:
 
 
 def _write_csv(path: Path, head: list[str], rows: list[dict]) -> None:
-    from ..validate.common import write_table
 
     write_table(path, head, [[_fmt(r.get(k, "")) for k in head] for r in rows])
 
@@ -198,8 +176,6 @@ def aggregate(out: str | Path, figures: bool = True) -> dict:
     rasters = exceedance_rasters(rec, out)
     figs = []
     if figures:
-        from . import plots
-
         figs = plots.all_figures(out, rec, head, rows, rasters)
     rec["aggregate"] = dict(members_csv=str(out / "members.csv"), exceedance=rasters,
                             figures=[str(f) for f in figs])

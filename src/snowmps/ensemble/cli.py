@@ -4,23 +4,11 @@ ensemble branch of ``snowmps check``. Kept out of snowmps/cli.py, which only reg
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 from pathlib import Path
 
-
-def _count(name):
-    def parse(text):
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be a whole number, got "
-                                             f"{text!r}") from None
-        if value < 1:
-            raise argparse.ArgumentTypeError(f"{name} must be >= 1, got {text}")
-        return value
-    return parse
+from ..usage import UsageError, check_writable, count
 
 
 def add_parsers(sub) -> None:
@@ -31,16 +19,15 @@ def add_parsers(sub) -> None:
     e.add_argument("--out", type=Path, help="output folder (default runs/ensembles/NAME)")
     e.add_argument("--scheduler", help="address of a running Dask scheduler "
                                        "(e.g. tcp://host:8786); default: a local cluster")
-    e.add_argument("--workers", type=_count("--workers"),
+    e.add_argument("--workers", type=count("--workers"),
                    help="worker processes of the local cluster (default: one per core, "
                         "at most one per member)")
-    e.add_argument("--threads", type=_count("--threads"),
+    e.add_argument("--threads", type=count("--threads"),
                    help="numba threads per member (default: cores // worker processes)")
     e.add_argument("--quiet", action="store_true", help="no progress lines")
 
 
 def ensemble(args) -> int:
-    from ..cli import UsageError, _check_writable
     from .aggregate import aggregate
     from .expand import expand
     from .report import report
@@ -51,7 +38,7 @@ def ensemble(args) -> int:
                          "cluster's own workers run the members")
     plan = expand(args.file)
     out = args.out or Path("runs") / "ensembles" / plan.spec.name
-    _check_writable(out)
+    check_writable(out)
     try:
         rec = run_ensemble(plan, out, scheduler=args.scheduler, workers=args.workers,
                            threads=args.threads, log=(lambda line: None) if args.quiet
@@ -80,7 +67,6 @@ def report_command(args) -> int:
 
 def check(args) -> int:
     """``snowmps check ENSEMBLE_FILE``: validate every member, print count and cost."""
-    from ..cli import UsageError
     from .cost import PARTICLE_STEPS_PER_SECOND, estimate
     from .expand import expand
 

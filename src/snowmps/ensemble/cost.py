@@ -38,7 +38,7 @@ def drop_height(case) -> float:
 
 
 def estimated_steps(model, end_time: float, drop: float) -> int:
-    g = float(np.linalg.norm(model.gravity))
+    g = float(np.linalg.norm(model.material.gravity))
     u_max = np.sqrt(2 * g * max(drop, 0.0))
     t = np.linspace(0.0, end_time, 2001)
     rate = np.array([1.0 / model.stable_dt(min(g * ti, u_max)) for ti in t])  # steps per s

@@ -14,9 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..plots.run import _plt
-from ..validate.common import save_figure
-from .aggregate import FIELDS, OUTPUTS, read_raster
+from ..output.figures import plt as _plt, save_figure
+from .fields import FIELDS, OUTPUTS, read_raster
 
 # unit suffixes of scenario field names, longest first (scenario/schema.py's convention)
 _UNITS = [("_kg_m3", "kg/m³"), ("_pa_s2", "Pa s²"), ("_pa_s", "Pa s"), ("_m_s", "m/s"),

@@ -1,7 +1,7 @@
 """Running an ensemble's members as Dask tasks, on a local cluster or an existing one.
 
 One task per member: it runs the member's scenario into ``OUT/members/ID/`` with
-:func:`snowmps.scenario.run.run_scenario`, the function behind ``snowmps run``. The local and
+:func:`run_scenario`, the function behind ``snowmps run``. The local and
 the remote cluster differ only in how the :class:`distributed.Client` is made; submission,
 progress, failure handling and records are the same code.
 
@@ -66,6 +66,18 @@ def _worker_address() -> str:
         return ""
 
 
+def run_scenario(sc, base_dir: Path | None, out: Path, *, progress: bool = False,
+                 **options) -> dict:
+    """Build and run the scenario ``sc`` into ``out``: what ``snowmps run FILE`` does, so that a
+    member's results are those of ``snowmps run`` on the member's scenario file (same case,
+    same Simulation options, same outputs), bit for bit at the same numba thread count.
+    ``options`` are Simulation's keyword arguments. Returns the summary (``summary.json``)."""
+    from ..scenario.build import build_case
+    from ..simulation import Simulation
+
+    return Simulation(build_case(sc, base_dir), out, progress=progress, **options).run()
+
+
 def run_member(scenario: dict, folder: str, threads) -> dict:
     """The Dask task: run one member's scenario into ``folder``. Never raises for a failed
     run: the error comes back in the result, so that one member cannot stop the ensemble.
@@ -73,7 +85,6 @@ def run_member(scenario: dict, folder: str, threads) -> dict:
     import numba
 
     from ..scenario.load import parse_scenario
-    from ..scenario.run import run_scenario
 
     with _ONE_AT_A_TIME:
         worker = _worker_address()

@@ -16,33 +16,12 @@ georeferencing (docs/results.md).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from ..case import Grid  # noqa: F401  (the rasters' grid; re-exported)
 from .atomic import atomic_path, write_text
-
-
-@dataclass
-class Grid:
-    x0: float  # lower-left corner (m)
-    y0: float
-    cellsize: float
-    nx: int
-    ny: int
-    crs: str | None = None
-
-    def index(self, x, y):
-        i = np.floor((x - self.x0) / self.cellsize).astype(np.int64)
-        j = np.floor((y - self.y0) / self.cellsize).astype(np.int64)
-        ok = (i >= 0) & (i < self.nx) & (j >= 0) & (j < self.ny)
-        return j * self.nx + i, ok
-
-    def centres(self):
-        x = self.x0 + (np.arange(self.nx) + 0.5) * self.cellsize
-        y = self.y0 + (np.arange(self.ny) + 0.5) * self.cellsize
-        return np.meshgrid(x, y)
 
 
 class PeakFields:

@@ -58,6 +58,33 @@ class TimeseriesWriter:
             self._file.close()
 
 
+def timeseries_row(sim, info, wall_seconds: float) -> dict:
+    """The row of ``timeseries.csv`` for the step just taken (after the default callbacks:
+    the counts after any removal)."""
+    from ..diagnostics import kinetic_energy
+
+    p, state, m = sim.progress, sim.state, sim.model
+    front, speed = sim.front_and_speed()
+    c = state.counts()
+    snow = c["moving"] + c["erodible"]
+    return dict(step=p.steps, time_s=p.time, dt_s=info.dt, moving=c["moving"],
+                inner_wall=c["inner_wall"], dummy_wall=c["dummy_wall"],
+                erodible=c["erodible"], erodible_initial=p.initial_erodible,
+                deposited=info.deposited, eroded=info.eroded,
+                deposited_total=p.deposited_total, eroded_total=p.eroded_total,
+                snow_total=snow, snow_mass_kg=snow * m.particle_mass,
+                removed=p.removed_step, removed_total=p.removed_total["moving"],
+                kinetic_energy_J=kinetic_energy(state, m.particle_mass),
+                gravity_work_J=p.gravity_work, energy_growth_J=p.excess - p.excess_min,
+                max_speed_m_s=speed, front_m=front, leading_edge_m=sim.front(),
+                free_surface=info.free_surface, collisions=info.collisions,
+                solve_iterations=info.solve.iterations,
+                solve_residual=float(info.solve.residual),
+                viscous_iterations=info.viscous.iterations if info.viscous else 0,
+                max_viscosity_Pa_s=float(state.viscosity.max(initial=0.0)),
+                wall_seconds=wall_seconds)
+
+
 FORCE_COLUMNS = ("step", "time_s", "obstacle", "Fx_N", "Fy_N", "Fz_N", "F_N",
                  "peak_pressure_Pa")
 

@@ -52,6 +52,7 @@ import numba as nb
 import numpy as np
 
 from ..operators import displacement
+from ..params import Settings, flag, param
 from ..state import Kind
 
 MOVING = int(Kind.MOVING)  # plain ints: compile-time constants in the kernel
@@ -60,26 +61,19 @@ ERODIBLE = int(Kind.ERODIBLE)
 
 
 @dataclass(frozen=True)
-class ErosionDeposition:
+class ErosionDeposition(Settings):
     """The switch and thresholds of Eq. 23 (the strength comes from the rheology's c, phi)."""
 
-    enabled: bool = False
-    deposition_speed: float = 0.5  # m/s (Eq. 23)
-    erosion_speed: float = 0.1  # m/s: the snow in contact must flow at least this fast
-    contact_distance: float = 1.5  # in l0: neighbours "in contact"
-    support_cone_deg: float = 60.0  # half-angle around gravity in which a support must lie
-
-    def __post_init__(self) -> None:
-        if not self.deposition_speed > 0.0:
-            raise ValueError(f"deposition_speed must be > 0 m/s, got {self.deposition_speed}")
-        if not 0.0 <= self.erosion_speed:
-            raise ValueError(f"erosion_speed must be >= 0 m/s, got {self.erosion_speed}")
-        if not 1.0 <= self.contact_distance <= 3.0:
-            raise ValueError("contact_distance must be in [1, 3] l0, "
-                             f"got {self.contact_distance}")
-        if not 0.0 < self.support_cone_deg <= 90.0:
-            raise ValueError("support_cone_deg must be in (0, 90] degrees, "
-                             f"got {self.support_cone_deg}")
+    enabled: bool = flag(False, "false: the paper's model without erosion-deposition")
+    deposition_speed: float = param(0.5, "Eq. 23's speed below which snow deposits", unit="m/s",
+                                    lo=0.0, lo_open=True, key="deposition_speed_m_s")
+    erosion_speed: float = param(0.1, "speed of the snow in contact needed to erode",
+                                 unit="m/s", lo=0.0, key="erosion_speed_m_s")
+    contact_distance: float = param(1.5, "neighbours closer than this are in contact",
+                                    unit="l0", lo=1.0, hi=3.0, key="contact_distance_l0")
+    support_cone_deg: float = param(60.0, "half-angle around gravity in which a deposit's "
+                                    "support must lie", unit="degrees", lo=0.0, lo_open=True,
+                                    hi=90.0)
 
 
 @nb.njit(inline="always")

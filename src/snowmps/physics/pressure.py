@@ -42,6 +42,8 @@ from ..operators import (as_period, close_pair, corrected_gradient, displacement
                          gradient_from, share, weight)
 
 SOURCE_TERMS = ("koshizuka-oka", "tanaka-masunaga")
+# the relaxation coefficient of each source term, as measured (docs/numerics.md, step 5)
+DEFAULT_RELAXATION = {"tanaka-masunaga": 0.01, "koshizuka-oka": 0.2}
 
 
 def source_term(name: str, *, position, velocity, number_density, indptr, indices, rows,

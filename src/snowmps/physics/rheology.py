@@ -32,42 +32,36 @@ import numba as nb
 import numpy as np
 
 from ..operators import displacement, share, weight
+from ..params import Settings, param
 from .walls import wall_factor
 
 RHEOLOGIES = ("newtonian", "bingham", "bingham_dilatant")
 
 
 @dataclass(frozen=True)
-class Rheology:
+class Rheology(Settings):
     """A constitutive law by name with its parameters (SI units).
 
     The plastic (or Newtonian) viscosity eta is the model's ``density * kinematic_viscosity``.
     """
 
-    name: str = "newtonian"
-    adhesive_force: float = 0.0  # c, Pa
-    friction_angle_deg: float = 0.0  # phi, degrees
-    stress_growth: float = 1000.0  # m of Eq. 22, s (docs/rheology.md: creep rate <~ 1/m)
-    switching_shear_rate: float = 10.0  # gdot0 of Eqs. 21-22, 1/s (not given by the paper)
-    dilatant_coefficient: float | None = None  # k of Eq. 21, Pa s^2; None: continuous at gdot0
-
-    def __post_init__(self) -> None:
-        if self.name not in RHEOLOGIES:
-            raise ValueError(f"rheology must be one of {', '.join(RHEOLOGIES)}, "
-                             f"got {self.name!r}")
-        if not self.adhesive_force >= 0.0:
-            raise ValueError(f"adhesive_force must be >= 0 Pa, got {self.adhesive_force}")
-        if not 0.0 <= self.friction_angle_deg < 90.0:
-            raise ValueError("friction_angle_deg must be in [0, 90) degrees, "
-                             f"got {self.friction_angle_deg}")
-        if not self.stress_growth > 0.0:
-            raise ValueError(f"stress_growth (m) must be > 0 s, got {self.stress_growth}")
-        if not self.switching_shear_rate > 0.0:
-            raise ValueError("switching_shear_rate must be > 0 1/s, "
-                             f"got {self.switching_shear_rate}")
-        if self.dilatant_coefficient is not None and not self.dilatant_coefficient > 0.0:
-            raise ValueError("dilatant_coefficient must be > 0 Pa s^2 or None (continuous), "
-                             f"got {self.dilatant_coefficient}")
+    name: str = param("newtonian", "constitutive law: 'bingham' is the paper's Bingham-only "
+                      "model, 'bingham_dilatant' Eq. 22", choices=RHEOLOGIES, key="rheology",
+                      label="rheology")
+    adhesive_force: float = param(0.0, "adhesive force c in tau0 = c + p tan(phi)", unit="Pa",
+                                  lo=0.0, key="adhesive_force_pa")
+    friction_angle_deg: float = param(0.0, "inner friction angle phi", unit="degrees", lo=0.0,
+                                      hi=90.0, hi_open=True)
+    # m of Eq. 22 (docs/rheology.md: creep rate <~ 1/m)
+    stress_growth: float = param(1000.0, "stress growth coefficient m of Eq. 22", unit="s",
+                                 lo=0.0, lo_open=True, key="stress_growth_s")
+    switching_shear_rate: float = param(10.0, "switching shear rate gdot0 of Eqs. 21-22 (not "
+                                        "given by the paper)", unit="1/s", lo=0.0,
+                                        lo_open=True, key="switching_shear_rate_1_s")
+    dilatant_coefficient: float | None = param(None, "k of Eq. 21; omitted: continuous stress "
+                                               "at the switch", unit="Pa s^2", lo=0.0,
+                                               lo_open=True, optional=True,
+                                               key="dilatant_coefficient_pa_s2")
 
     @property
     def is_newtonian(self) -> bool:

@@ -12,7 +12,8 @@ from pathlib import Path
 import numpy as np
 
 from ..output.atomic import atomic_path
-from .run import _plt, read_frame, snapshot_index
+from ..output.figures import plt as _plt
+from .common import read_frame, snapshot_index
 
 
 def animation(run: Path, out: Path | None = None, fps: int = 10,

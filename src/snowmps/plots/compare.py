@@ -9,9 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from ..output.timeseries import read_timeseries
-from ..validate.common import write_table
-from ..validate.common import save_figure
-from .run import _plt
+from ..output.figures import plt as _plt, save_figure, write_table
 
 
 def labels(runs: list[Path]) -> list[str]:

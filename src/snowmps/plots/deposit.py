@@ -15,9 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..validate.common import save_figure
-from .run import _plt, read_frame, snapshot_index
 from ..output.atomic import read_json
+from ..output.figures import plt as _plt, save_figure
+from .common import read_frame, snapshot_index
 
 
 def _deposit_at(run: Path, t: float, grid, spacing: float, dim: int):

@@ -13,7 +13,7 @@ import numpy as np
 
 from ..output.atomic import atomic_path
 from ..physics.rheology import Rheology
-from ..validate.common import write_table
+from ..output.figures import write_table
 
 
 def plot_constitutive_law(path: Path, *, viscosity: float, adhesive_force: float,

@@ -9,24 +9,16 @@ Each figure is a PNG with the CSV of its data beside it, in ``RUN/figures/``.
 
 from __future__ import annotations
 
-import re
 from pathlib import Path
 
 import numpy as np
 
+from ..output.atomic import read_json
+from ..output.figures import plt as _plt, save_figure, write_table
 from ..output.timeseries import read_timeseries
-from ..validate.common import save_figure, write_table
-
-
-
-
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+from .animation import animation
+from .common import read_frame, snapshot_index
+from .deposit import deposit_map
 
 
 def propagation(run: Path, out: Path | None = None) -> Path:
@@ -47,32 +39,6 @@ def propagation(run: Path, out: Path | None = None) -> Path:
     save_figure(fig, out / "propagation.png")
     plt.close(fig)
     return out / "propagation.png"
-
-
-def snapshot_index(run: Path) -> list[tuple[float, Path]]:
-    """(time, VTU path) of each snapshot of the run, from particles.pvd."""
-    pvd = Path(run) / "particles.pvd"
-    if not pvd.is_file():
-        return []
-    return [(float(t), Path(run) / f) for t, f in
-            re.findall(r'timestep="([^"]+)"[^>]*file="([^"]+)"', pvd.read_text())]
-
-
-def read_frame(path: Path) -> dict:
-    """Points, kind, speed of one snapshot, its snow mask (moving or erodible) and its
-    deposit mask (erodible particles that have flowed; older snapshots without the
-    ``mobilised`` field count every erodible particle)."""
-    import meshio
-
-    from ..state import Kind
-
-    m = meshio.read(path)
-    kind = m.point_data["kind"]
-    erodible = kind == Kind.ERODIBLE
-    mobilised = m.point_data.get("mobilised")
-    return {"points": m.points, "kind": kind, "speed": m.point_data["speed"],
-            "snow": (kind == Kind.MOVING) | erodible,
-            "deposit": erodible & (mobilised.astype(bool) if mobilised is not None else True)}
 
 
 def snapshots(run: Path, times=(1.0, 2.0, 3.0, 4.0), out: Path | None = None) -> Path | None:
@@ -162,8 +128,6 @@ def forces(run: Path, out: Path | None = None) -> Path | None:
 def _obstacle_table(run: Path, out: Path) -> None:
     """``figures/obstacles.csv``: per obstacle the run's peak force and pressure and the snow
     retained upstream of it / passed beyond it at the end (summary.json ``obstacles``)."""
-    from ..output.atomic import read_json
-
     obstacles = (read_json(run / "summary.json").get("obstacles") or {})
     keys = ("peak_force_N", "peak_pressure_Pa", "retained_mass_kg", "passed_mass_kg", "face_m")
     write_table(out / "obstacles.csv", ["obstacle", *keys],
@@ -176,9 +140,6 @@ FIGURES = ("propagation", "snapshots", "forces", "deposit", "animation")
 
 def figure(run: Path, name: str, **options) -> Path | None:
     """One named figure of a run folder (None where the run has nothing to draw)."""
-    from .animation import animation
-    from .deposit import deposit_map
-
     makers = {"propagation": propagation, "snapshots": snapshots, "forces": forces,
               "deposit": deposit_map, "animation": animation}
     return makers[name](Path(run), **options)

@@ -12,45 +12,44 @@ from pathlib import Path
 
 import numpy as np
 
-from ..cases.base import Case
-from ..geometry import (thin_out, inner_wall_layers_needed, profile_cover_2d, rotated_block,
-                        wall_layers_needed)
+from ..case import Case, Grid, Raster
+from ..geometry import profile_cover_2d, rotated_block, thin_out, wall_layout
 from ..model import MPSModel
+from ..params import declarations, scenario_key
 from ..physics.erosion import ErosionDeposition
 from ..physics.rheology import Rheology
+from ..settings import numerics_options
+from ..walls import prepare_state
 from ..state import Kind, ParticleState
 from .chute import _across, chute_profile, chute_walls
 from .errors import ScenarioError
 from .ground import ChuteGround, DemGround
 from .obstacles import BUILDERS, PLACED_ON_CHUTE, check_apart, overlaps, place
 from .paths import resolve_path
+from .terrain import check_crs
 from .resources import BYTES_PER_PARTICLE, available_memory, check_memory, read_terrain_dem
 from .schema import Scenario
 
 
 
 def build_model(sc: Scenario) -> MPSModel:
-    s, n = sc.snow, sc.numerics
+    """The model of a scenario: the snow's material and law, Eq. 23's thresholds and every
+    ``[numerics]`` option, each read under its declared scenario key (snowmps/settings.py)."""
+    s = sc.snow
     return MPSModel(
         dim=sc.dim, spacing=sc.spacing_m, density=s.density_kg_m3,
         kinematic_viscosity=s.plastic_viscosity_pa_s / s.density_kg_m3,
         gravity=(0.0, 0.0, -9.81),
-        rheology=Rheology(s.rheology, adhesive_force=s.adhesive_force_pa,
-                          friction_angle_deg=s.friction_angle_deg,
-                          stress_growth=s.stress_growth_s,
-                          switching_shear_rate=s.switching_shear_rate_1_s,
-                          dilatant_coefficient=s.dilatant_coefficient_pa_s2),
-        erosion=ErosionDeposition(enabled=sc.erosion.enabled,
-                                  deposition_speed=sc.erosion.deposition_speed_m_s,
-                                  erosion_speed=sc.erosion.erosion_speed_m_s,
-                                  contact_distance=sc.erosion.contact_distance_l0),
-        courant=n.courant, gravity_courant=n.gravity_courant, max_dt=n.max_dt_s,
-        radius_density=n.radius_density_l0, radius_laplacian=n.radius_laplacian_l0,
-        solver=n.pressure_solver, solver_rtol=n.pressure_rtol, viscous_scheme=n.viscous_scheme,
-        viscous_form=n.viscous_form, wall_refinement=n.wall_refinement,
-        preconditioner_radius=n.preconditioner_radius_l0, pressure_gradient=n.pressure_gradient,
-        surface_pressure=n.surface_pressure, source_term=n.source_term,
-        source_relaxation=n.source_relaxation, surface_beta=n.surface_beta)
+        rheology=Rheology(**_table(Rheology, s)),
+        erosion=ErosionDeposition(**_table(ErosionDeposition, sc.erosion)),
+        **{name: getattr(sc.numerics, scenario_key(name, p))
+           for name, (p, _) in numerics_options().items()})
+
+
+def _table(group, table) -> dict:
+    """A settings group's parameters from the scenario table that declares them."""
+    return {name: getattr(table, scenario_key(name, p))
+            for name, (p, _) in declarations(group).items()}
 
 
 def _release(r, t, slope_deg, width, l0, dim, lift):
@@ -101,8 +100,7 @@ def build_case(sc: Scenario, base_dir: Path | None = None) -> Case:
                             "\"tank\"); on a chute use type = \"box\"")
     model = build_model(sc)
     l0, dim, t = sc.spacing_m, sc.dim, sc.terrain
-    inner = inner_wall_layers_needed(model.radius_density)
-    layers = wall_layers_needed(model.radius_density, model.radius_laplacian, inner)
+    inner, layers = wall_layout(model.discretisation)
     width = round(t.width_m / l0) * l0
     if width < l0:
         raise ScenarioError(f"terrain.width_m = {t.width_m} m is less than one particle "
@@ -168,22 +166,20 @@ def build_case(sc: Scenario, base_dir: Path | None = None) -> Case:
     state = ParticleState.from_positions(np.vstack(pos), np.concatenate(kind),
                                          np.concatenate(depth))
     state.tag = np.concatenate(tag)
-    from ..output.rasters import Grid
-
     cs = 2 * l0
     nx = int(np.ceil(x_end / cs))
     grid = Grid(0.0, 0.0 if dim == 3 else -0.5 * cs, cs, nx,
                 int(np.ceil(width / cs)) if dim == 3 else 1)
     xc = (np.arange(grid.nx) + 0.5) * cs
     cos = np.tile(np.where(xc < x1, np.cos(np.radians(t.slope_deg)), 1.0), grid.ny)
-    return Case(name=sc.name, description=sc.description or sc.name, model=model, state=state,
+    return Case(name=sc.name, description=sc.description or sc.name, model=model,
+                state=prepare_state(state, model),
                 end_time=sc.end_time_s, output_interval=sc.output.interval_s,
                 front_percentile=sc.output.front_percentile,
                 flow_direction=np.array([1.0, 0.0, 0.0]), front_origin=0.0,
-                raster=(grid, cos),
-                parameters=dict(scenario=resolved(sc, base_dir), obstacles=names,
-                                wall_layers=layers, runout_start_x_m=float(x1),
-                                chute_end_x_m=float(x_end)))
+                raster=Raster(grid, cos), obstacles=tuple(names), runout_start_x=float(x1),
+                parameters=dict(scenario=resolved(sc, base_dir), wall_layers=layers,
+                                runout_start_x_m=float(x1), chute_end_x_m=float(x_end)))
 
 
 def _build_tank_case(sc: Scenario) -> Case:
@@ -195,8 +191,7 @@ def _build_tank_case(sc: Scenario) -> Case:
         raise ScenarioError("terrain: a tank takes release blocks only (no cover, obstacles)")
     model = build_model(sc)
     l0, dim, t = sc.spacing_m, sc.dim, sc.terrain
-    inner = inner_wall_layers_needed(model.radius_density)
-    layers = wall_layers_needed(model.radius_density, model.radius_laplacian, inner)
+    inner, layers = wall_layout(model.discretisation)
     try:
         size = [snap(t.length_m, l0, "terrain.length_m"), snap(t.width_m, l0, "terrain.width_m"),
                 snap(t.height_m, l0, "terrain.height_m")]
@@ -222,10 +217,11 @@ def _build_tank_case(sc: Scenario) -> Case:
         np.vstack([fluid, walls]),
         np.concatenate([np.full(len(fluid), Kind.MOVING, np.int8), wall_kind]),
         np.concatenate([np.zeros(len(fluid)), wall_depth]))
-    return Case(name=sc.name, description=sc.description or sc.name, model=model, state=state,
+    return Case(name=sc.name, description=sc.description or sc.name, model=model,
+                state=prepare_state(state, model),
                 end_time=sc.end_time_s, output_interval=sc.output.interval_s,
                 front_percentile=sc.output.front_percentile,
-                parameters=dict(scenario=resolved(sc, None), obstacles=[], wall_layers=layers,
+                parameters=dict(scenario=resolved(sc, None), wall_layers=layers,
                                 tank_m=size))
 
 
@@ -236,8 +232,7 @@ def _build_dem_case(sc: Scenario, base_dir: Path | None, dem) -> Case:
         raise ScenarioError("dim: DEM terrain needs dim = 3")
     model = build_model(sc)
     l0, t = sc.spacing_m, sc.terrain
-    inner = inner_wall_layers_needed(model.radius_density)
-    layers = wall_layers_needed(model.radius_density, model.radius_laplacian, inner)
+    inner, layers = wall_layout(model.discretisation)
     try:
         xmin, xmax, ymin, ymax = t.extent_m
         bx0, bx1, by0, by1 = dem.bounds
@@ -269,7 +264,7 @@ def _build_dem_case(sc: Scenario, base_dir: Path | None, dem) -> Case:
             else:
                 where = resolve_path(r.path, base_dir, f"release.{k}.path")
                 polys = tr.read_polygons(where, f"release.{k}.path")
-                _check_crs(dem, tr.polygons_crs(where, f"release.{k}.path"), where,
+                check_crs(dem, tr.polygons_crs(where, f"release.{k}.path"), where,
                            f"release.{k}.path")
             for poly, attr in polys:
                 thickness = r.thickness_m if r.thickness_m is not None else attr
@@ -316,8 +311,6 @@ def _build_dem_case(sc: Scenario, base_dir: Path | None, dem) -> Case:
     n = surface.normal(np.array([c[0]]), np.array([c[1]]), l0)[0]
     down = np.array([n[0], n[1], 0.0])
     down = down / np.linalg.norm(down) if np.linalg.norm(down) > 0 else np.array([1.0, 0, 0])
-    from ..output.rasters import Grid
-
     bx0, _, by0, _ = dem.bounds
     cs = dem.cellsize
     xmin, xmax, ymin, ymax = t.extent_m
@@ -327,12 +320,13 @@ def _build_dem_case(sc: Scenario, base_dir: Path | None, dem) -> Case:
     gxc, gyc = grid.centres()
     cos = surface.normal(gxc.ravel(), gyc.ravel(), l0)[:, 2]
     cos = np.where(np.isfinite(cos), cos, 1.0)
-    return Case(name=sc.name, description=sc.description or sc.name, model=model, state=state,
+    return Case(name=sc.name, description=sc.description or sc.name, model=model,
+                state=prepare_state(state, model),
                 end_time=sc.end_time_s, output_interval=sc.output.interval_s,
                 front_percentile=sc.output.front_percentile,
-                flow_direction=down, front_origin=float(c @ down), raster=(grid, cos),
+                flow_direction=down, front_origin=float(c @ down), raster=Raster(grid, cos),
+                obstacles=tuple(o.name for o in sc.obstacles),
                 parameters=dict(scenario=resolved(sc, base_dir),
-                                obstacles=[o.name for o in sc.obstacles],
                                 wall_layers=layers, dem=str(t.path),
                                 dem_cellsize_m=dem.cellsize))
 
@@ -347,7 +341,7 @@ def _in_cover_polygons(c, base_dir, x, y, dem=None) -> np.ndarray:
         where = resolve_path(c.path, base_dir, "cover.path")
         polys = [p for p, _ in tr.read_polygons(where, "cover.path")]
         if dem is not None:
-            _check_crs(dem, tr.polygons_crs(where, "cover.path"), where, "cover.path")
+            check_crs(dem, tr.polygons_crs(where, "cover.path"), where, "cover.path")
     sel = np.zeros(len(x), bool)
     for poly in polys:
         sel |= tr.inside(poly, x, y)
@@ -355,17 +349,6 @@ def _in_cover_polygons(c, base_dir, x, y, dem=None) -> np.ndarray:
         raise ScenarioError("cover: its polygons hold no lattice point of the terrain (are "
                             "they off the terrain, or in other coordinates?)")
     return sel
-
-
-def _check_crs(dem, crs, path: Path, what: str) -> None:
-    """Both the DEM and the file name a CRS and they differ: an error (coordinates in two
-    systems would place the release anywhere). Where either is silent, they are taken to
-    agree (docs/scenarios.md)."""
-    from . import terrain as tr
-
-    if dem.crs and crs and not tr.same_crs(dem.crs, crs):
-        raise ScenarioError(f"{what}: {path.name} is in {tr.crs_name(crs)} but the DEM is in "
-                            f"{tr.crs_name(dem.crs)}; reproject one of them (e.g. in QGIS)")
 
 
 def _far_from(points, others, distance):
@@ -380,7 +363,7 @@ def summary(case: Case) -> dict:
     s = case.state
     lo, hi = s.position.min(axis=0), s.position.max(axis=0)
     per_obstacle = {name: int((s.tag == k).sum())
-                    for k, name in enumerate(case.parameters.get("obstacles", []))}
+                    for k, name in enumerate(case.obstacles)}
     return dict(name=case.name, particles=s.size, counts=s.counts(),
                 domain_m=dict(lo=lo.round(4).tolist(), hi=hi.round(4).tolist()),
                 obstacles=per_obstacle,

@@ -167,8 +167,7 @@ def place(o, k, ground, l0, inner, layers, base_dir: Path | None) -> Placed:
 
 
 def _wall(o, k, ground, base_dir, what):
-    from .build import _check_crs
-    from .terrain import sidecar_crs
+    from .terrain import check_crs, sidecar_crs
     from .wall import Line, WallShape, check_vertices, face_slopes, read_line
 
     if o.points_m is not None:
@@ -178,7 +177,7 @@ def _wall(o, k, ground, base_dir, what):
         where = resolve_path(o.path, base_dir, f"obstacles.{k}.path")
         line = read_line(where, f"obstacles.{k}.path")
         if ground.crs:
-            _check_crs(ground, sidecar_crs(where, f"obstacles.{k}.path"), where,
+            check_crs(ground, sidecar_crs(where, f"obstacles.{k}.path"), where,
                        f"obstacles.{k}.path")
         if o.height_m is None and line.crest_z is None:
             raise ScenarioError(f"obstacles.{k}.height_m: required, since {where.name} has no "

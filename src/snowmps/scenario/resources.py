@@ -13,17 +13,16 @@ the measured ``BYTES_PER_PARTICLE``.
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
 
 from ..geometry import inner_wall_layers_needed, wall_layers_needed
+from ..memory import BYTES_PER_PARTICLE, available_memory, finest_spacing_that_fits
 from .errors import ScenarioError
 from .paths import resolve_path
 from .schema import Scenario
 
-BYTES_PER_PARTICLE = 4500  # measured: 433 MiB peak at 100k particles (docs/performance.md)
 
 
 def _polygon_area(xy: np.ndarray) -> float:
@@ -203,33 +202,6 @@ def estimate_particles(sc: Scenario, base_dir: Path | None = None, dem=None) -> 
     counts = dict(snow=int(snow), cover=int(cover), walls=int(walls), obstacles=int(solids))
     counts["total"] = sum(counts.values())
     return counts
-
-
-def available_memory() -> int:
-    """Bytes this run may use: $SNOWMPS_MEMORY_LIMIT_MIB, else MemAvailable, else RAM."""
-    limit = os.environ.get("SNOWMPS_MEMORY_LIMIT_MIB")
-    if limit:
-        return int(float(limit) * 2 ** 20)
-    try:
-        for line in Path("/proc/meminfo").read_text().splitlines():
-            if line.startswith("MemAvailable:"):
-                return int(line.split()[1]) * 1024
-    except OSError:
-        pass
-    return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
-
-
-def finest_spacing_that_fits(need_bytes, spacing: float, budget: float) -> float:
-    """The smallest l0 >= ``spacing`` with ``need_bytes(l0) <= budget``, by bisection on
-    log l0 (``need_bytes`` falls as l0 grows); shared by the scenarios and the built-in cases
-    (cases/base.py)."""
-    small, large = spacing, spacing
-    while need_bytes(large) > budget:
-        large *= 2.0
-    for _ in range(60):
-        mid = np.sqrt(small * large)
-        small, large = (mid, large) if need_bytes(mid) > budget else (small, mid)
-    return large
 
 
 def check_memory(sc: Scenario, base_dir: Path | None = None, dem=None) -> dict:

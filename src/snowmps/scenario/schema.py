@@ -9,7 +9,13 @@ from __future__ import annotations
 
 from typing import Annotated, Literal, Union
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, create_model, model_validator
+
+from ..params import declarations, scenario_key
+from ..physics.erosion import ErosionDeposition
+from ..physics.rheology import Rheology
+from ..settings import (Discretisation, Performance, PressureScheme, Solvers, TimeStepping,
+                        ViscousScheme, WallSettings)
 
 
 class Strict(BaseModel):
@@ -17,77 +23,56 @@ class Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
 
 
-class Snow(Strict):
-    """The snow and its constitutive law (Saito et al. 2012, Eqs. 20-22; docs/rheology.md)."""
-
-    density_kg_m3: float = Field(200.0, gt=0, le=1000, description="snow density")
-    rheology: Literal["newtonian", "bingham", "bingham_dilatant"] = Field(
-        "bingham_dilatant", description="constitutive law: 'bingham' is the paper's "
-        "Bingham-only model, 'bingham_dilatant' Eq. 22")
-    plastic_viscosity_pa_s: float = Field(0.012, ge=0, le=1e6,
-                                          description="plastic (or Newtonian) viscosity eta")
-    adhesive_force_pa: float = Field(0.0, ge=0, le=1e6, description="adhesive force c in "
-                                     "tau0 = c + p tan(phi)")
-    friction_angle_deg: float = Field(24.0, ge=0, lt=90, description="inner friction angle phi")
-    stress_growth_s: float = Field(1000.0, gt=0, le=1e8,
-                                   description="stress growth coefficient m of Eq. 22")
-    switching_shear_rate_1_s: float = Field(10.0, gt=0, le=1e6,
-                                            description="switching shear rate of Eqs. 21-22")
-    dilatant_coefficient_pa_s2: float | None = Field(
-        None, gt=0, description="k of Eq. 21; omitted: continuous stress at the switch")
-
-
-class Erosion(Strict):
-    """Erosion-deposition (Eq. 23; docs/erosion.md)."""
-
-    enabled: bool = Field(True, description="false: the paper's model without erosion-"
-                          "deposition")
-    deposition_speed_m_s: float = Field(0.5, gt=0, le=100, description="Eq. 23's speed")
-    erosion_speed_m_s: float = Field(0.1, ge=0, le=100, description="speed of the snow in "
-                                     "contact needed to erode")
-    contact_distance_l0: float = Field(1.5, ge=1, le=3, description="contact distance, in "
-                                       "particle spacings")
+def _declared(group, defaults: dict | None = None, skip=()) -> dict:
+    """Pydantic fields from a group's parameter declarations (snowmps/params.py): each under
+    its scenario key, with the declared range or choices and documentation, and the
+    scenario's own default where ``defaults`` (by parameter name) gives one."""
+    fields = {}
+    for name, (p, default) in declarations(group).items():
+        if name in skip:
+            continue
+        default = (defaults or {}).get(name, default)
+        info = {"description": p.doc + (f" ({p.unit})" if p.unit and p.unit not in p.doc
+                                        else "")}
+        if p.choices is not None:
+            annotation = Literal[p.choices]
+        else:
+            annotation = int if p.integer else float
+            if p.lo is not None:
+                info["gt" if p.lo_open else "ge"] = p.lo
+            if p.hi is not None:
+                info["lt" if p.hi_open else "le"] = p.hi
+            if p.lo is None or p.hi is None:
+                info["allow_inf_nan"] = False
+        if p.optional:
+            annotation = annotation | None
+        fields[scenario_key(name, p)] = (annotation, Field(default, **info))
+    return fields
 
 
-class Numerics(Strict):
-    """Time step and solver settings (docs/numerics.md)."""
+# the paper's chute snow (Saito et al. 2012, artificial slope): the scenario defaults
+SNOW_DEFAULTS = {"name": "bingham_dilatant", "friction_angle_deg": 24.0}
 
-    courant: float = Field(0.2, gt=0, le=1, description="|u|max dt / l0")
-    gravity_courant: float = Field(0.03, gt=0, le=1, description="C_g in dt <= C_g sqrt(l0/g)")
-    max_dt_s: float = Field(0.01, gt=0, le=1, description="maximum time step (the paper: "
-                            "0.01 s)")
-    radius_density_l0: float = Field(2.1, gt=1, le=5, description="r_e of Eqs. 4 and 7")
-    radius_laplacian_l0: float = Field(3.1, gt=1, le=5, description="r_e of Eq. 5")
-    pressure_solver: Literal["amg-cg", "pyamg-cg", "jacobi-cg"] = "amg-cg"
-    pressure_rtol: float = Field(1e-8, gt=0, lt=1, description="relative residual of the "
-                                 "pressure solve")
-    preconditioner_radius_l0: float = Field(2.1, gt=1, le=5, description="r_e of the PPE that "
-                                            "amg-cg builds its preconditioner on (docs/"
-                                            "performance.md); >= radius_laplacian_l0: the "
-                                            "system itself")
-    viscous_scheme: Literal["auto", "explicit", "implicit"] = "auto"
-    viscous_form: Literal["pairwise", "stress"] = Field(
-        "stress", description="'stress': the yield part of eta' as a particle stress "
-        "(sharp plug edges; docs/rheology.md), 'pairwise': all of eta' on the pairs")
-    pressure_gradient: Literal["plain", "corrected", "koshizuka-oka"] = Field(
-        "plain", description="Eq. 4 as printed ('plain', the snow default), with the gradient "
-        "correction ('corrected', the water cases' scheme) or with p_min; docs/numerics.md")
-    surface_pressure: Literal["zero", "half-layer"] = Field(
-        "zero", description="p at the free-surface particles: 0, or the pressure half a "
-        "layer below the surface ('half-layer', with 'corrected' the water cases' scheme); "
-        "docs/validation.md")
-    source_term: Literal["tanaka-masunaga", "koshizuka-oka"] = Field(
-        "tanaka-masunaga", description="source of the pressure Poisson equation: the mixed "
-        "divergence/number-density source (Tanaka & Masunaga 2010) or Eq. 18's relaxed "
-        "number-density source; docs/numerics.md")
-    source_relaxation: float | None = Field(None, ge=0, le=1, description="gamma "
-                                            "(tanaka-masunaga) or alpha (koshizuka-oka); "
-                                            "unset: 0.01 or 0.2, as measured")
-    surface_beta: float = Field(0.97, gt=0, lt=1, description="beta of Eq. 19: a particle "
-                                "with n* < beta n0 (and few neighbours) is free surface")
-    wall_refinement: Literal[1, 2] = Field(1, description="2: the wall face at l0/2 spacing "
-                                           "against leakage (the paper's Fig. 3; "
-                                           "docs/numerics.md)")
+Snow = create_model(
+    "Snow", __base__=Strict,
+    __doc__="The snow and its constitutive law (Saito et al. 2012, Eqs. 20-22; "
+            "docs/rheology.md).",
+    density_kg_m3=(float, Field(200.0, gt=0, le=1000, description="snow density")),
+    plastic_viscosity_pa_s=(float, Field(0.012, ge=0, le=1e6, description="plastic (or "
+                                         "Newtonian) viscosity eta")),
+    **_declared(Rheology, SNOW_DEFAULTS))
+
+Erosion = create_model(
+    "Erosion", __base__=Strict, __doc__="Erosion-deposition (Eq. 23; docs/erosion.md).",
+    **_declared(ErosionDeposition, {"enabled": True}))
+
+Numerics = create_model(
+    "Numerics", __base__=Strict,
+    __doc__="Numerical scheme, time step, solvers and walls (docs/numerics.md); each key is "
+            "one option of the model's settings groups (snowmps/settings.py).",
+    **_declared(PressureScheme), **_declared(ViscousScheme), **_declared(TimeStepping),
+    **_declared(Solvers), **_declared(Performance), **_declared(WallSettings),
+    **_declared(Discretisation))
 
 
 class Chute(Strict):

@@ -17,6 +17,7 @@ import numpy as np
 
 from ..geometry import thin_out
 from ..state import Kind
+from .errors import ScenarioError
 
 
 class TerrainError(ValueError):
@@ -314,3 +315,12 @@ def inside(polygon, x, y):
     from matplotlib.path import Path as MplPath
 
     return MplPath(polygon).contains_points(np.column_stack([x, y]))
+
+
+def check_crs(dem, crs, path: Path, what: str) -> None:
+    """Both the DEM and the file name a CRS and they differ: an error (coordinates in two
+    systems would place the release anywhere). Where either is silent, they are taken to
+    agree (docs/scenarios.md)."""
+    if dem.crs and crs and not same_crs(dem.crs, crs):
+        raise ScenarioError(f"{what}: {path.name} is in {crs_name(crs)} but the DEM is in "
+                            f"{crs_name(dem.crs)}; reproject one of them (e.g. in QGIS)")

@@ -90,7 +90,7 @@ def _run_one(dim, out_dir, spacing, end_time, average_fraction, progress, **mode
     return dict(l0=l0, z=z, u=u, exact=exact, tau=gdot, l2=l2, plug=plug,
                 plug_exact=p["plug_half_width"] + threshold * eta / f,
                 particles=case.state.size, steps=sim.steps, history=history, parameters=p,
-                viscous_form=case.model.viscous_form)
+                viscous_form=case.model.viscous.viscous_form)
 
 
 def run(dim: int, out_dir: Path, spacing: float | None = None, end_time: float | None = None,

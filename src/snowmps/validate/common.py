@@ -2,14 +2,14 @@
 
 from __future__ import annotations
 
-import csv
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from ..output.atomic import atomic_path, write_text
+from ..output.atomic import write_text
+from ..output.figures import save_figure, write_table  # noqa: F401  (shared)
 
 
 @dataclass
@@ -46,19 +46,6 @@ def _finite_or_none(value):
     if isinstance(value, (float, np.floating)):
         return float(value) if np.isfinite(value) else None
     return value
-
-
-def write_table(path: Path, header: list[str], rows: list[list]) -> None:
-    with atomic_path(path) as tmp:
-        with open(tmp, "w", newline="") as f:
-            w = csv.writer(f)
-            w.writerow(header)
-            w.writerows(rows)
-
-
-def save_figure(fig, path: Path) -> None:
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=120, bbox_inches="tight", format="png")
 
 
 def write_result(out_dir: Path, result: ValidationResult) -> None:

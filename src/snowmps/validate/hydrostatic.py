@@ -34,7 +34,7 @@ def run(dim: int, out_dir: Path, spacing: float | None = None, end_time: float |
     case = hydrostatic(dim=dim, **opts, **model_options)
     m = case.model
     l0, height, width = m.spacing, case.parameters["height"], case.parameters["width"]
-    rho_g = m.density * abs(m.gravity[2])
+    rho_g = m.material.density * abs(m.material.gravity[2])
     s = case.state
     interior = (s.position[:, 0] > 0) & (s.position[:, 0] < width)
     if dim == 3:

@@ -1,0 +1,34 @@
+"""What the run figures share: the snapshot index of a run folder and one snapshot's
+points, speeds and snow masks."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+from ..state import Kind
+
+
+def snapshot_index(run: Path) -> list[tuple[float, Path]]:
+    """(time, VTU path) of each snapshot of the run, from particles.pvd."""
+    pvd = Path(run) / "particles.pvd"
+    if not pvd.is_file():
+        return []
+    return [(float(t), Path(run) / f) for t, f in
+            re.findall(r'timestep="([^"]+)"[^>]*file="([^"]+)"', pvd.read_text())]
+
+
+def read_frame(path: Path) -> dict:
+    """Points, kind, speed of one snapshot, its snow mask (moving or erodible) and its
+    deposit mask (erodible particles that have flowed; older snapshots without the
+    ``mobilised`` field count every erodible particle)."""
+    import meshio
+
+
+    m = meshio.read(path)
+    kind = m.point_data["kind"]
+    erodible = kind == Kind.ERODIBLE
+    mobilised = m.point_data.get("mobilised")
+    return {"points": m.points, "kind": kind, "speed": m.point_data["speed"],
+            "snow": (kind == Kind.MOVING) | erodible,
+            "deposit": erodible & (mobilised.astype(bool) if mobilised is not None else True)}

@@ -1,0 +1,118 @@
+"""The pressure stages: number density and free surface at r* (Eqs. 7, 19), the pressure
+Poisson equation (Eq. 18) and its solve, and the correction u' = -dt/rho grad p (Eqs. 13-15)
+(physics/pressure.py, physics/surface.py)."""
+
+from __future__ import annotations
+
+from functools import partial
+
+import numpy as np
+
+from ..operators import lattice_constants, number_density
+from ..physics.pressure import (assemble_ppe, dynamic_stabilisation, half_layer_pressure,
+                                pressure_gradient, source_term)
+from ..physics.surface import detect_free_surface
+from .motion import advance
+
+
+def density(ctx) -> None:
+    """n* (Eq. 7) of the pressure-carrying particles and the free surface (Eq. 19 with the
+    neighbour-count guard)."""
+    m, p = ctx.model, ctx.model.pressure
+    ld = m.lattice_density
+    near = ctx.nb.within(m.re_density)
+    ctx.n_star, count = number_density(ctx.r_star, *near, ctx.has_pressure, ctx.everyone,
+                                       m.re_density, ctx.period, ctx.volume)
+    ctx.surface = detect_free_surface(ctx.n_star, count, ctx.has_pressure, ld.n0, ld.count,
+                                      p.surface_beta, p.surface_beta_count)
+
+
+def assemble(ctx) -> None:
+    """Eq. 18 over the wall model's rows: source, matrix and Dirichlet values."""
+    m, p, nb = ctx.model, ctx.model.pressure, ctx.nb
+    ld, ll = m.lattice_density, m.lattice_laplacian
+    near = nb.within(m.re_density)
+    source = source_term(p.source_term, position=ctx.r_star, velocity=ctx.u_star,
+                         number_density=ctx.n_star, indptr=near[0], indices=near[1],
+                         rows=ctx.has_pressure, all_particles=ctx.everyone,
+                         rho=m.material.density, dt=ctx.dt, n0=ld.n0, re=m.re_density,
+                         dim=m.dim, relaxation=p.source_relaxation, period=ctx.period,
+                         volume=ctx.volume)
+    ppe_rows = ctx.work.walls.ppe_rows(ctx.has_pressure, ctx.walls, nb, ctx.work.solver)
+    surface_value = None
+    if p.surface_pressure == "half-layer":  # p l0/2 below the surface, lagged one step
+        surface_value = half_layer_pressure(ctx.r_star, ctx.state.pressure, *near,
+                                            ctx.surface & (ctx.moving | ctx.erodible),
+                                            ctx.has_pressure, m.re_density, ld.n0, m.dim,
+                                            m.spacing, ctx.period, ctx.volume)
+    a, b, rows, dirichlet = assemble_ppe(ctx.r_star, nb.indptr, nb.indices, ctx.has_pressure,
+                                         ctx.surface, ctx.n_star, source,
+                                         re_lap=m.re_laplacian, n0_lap=ll.n0, lam=ll.lam,
+                                         dim=m.dim,
+                                         compressibility_diag=_compressibility_diag(m, ll,
+                                                                                    ctx.dt),
+                                         period=ctx.period, volume=ctx.volume,
+                                         rows_mask=ppe_rows, dirichlet_value=surface_value)
+    ctx.system = (a, b, rows, dirichlet, ppe_rows, source)
+
+
+def solve(ctx) -> None:
+    """Preconditioned CG, warm-started from the previous pressure (a spare row starts, and
+    ends, at 0); negative pressures clipped when the scheme says so."""
+    m, s = ctx.model, ctx.state
+    a, b, rows, dirichlet, ppe_rows, source = ctx.system
+    sparse = None  # the same rows with the smaller radius, for the AMG hierarchy only
+    if m.solvers.preconditioner_radius < m.discretisation.radius_laplacian:
+        sparse = partial(_preconditioner_matrix, m, ctx.dt, ctx.r_star, ctx.nb,
+                         ctx.has_pressure, dirichlet, ctx.n_star, source, ctx.period,
+                         ctx.volume, ppe_rows)
+    p_rows, ctx.solve = ctx.work.solver.solve(
+        a, b, np.where(ctx.has_pressure[rows], s.pressure[rows], 0.0), sparse)
+    ctx.seconds["setup"] += ctx.solve.setup_seconds
+    ctx.seconds["solve"] += ctx.solve.solve_seconds
+    if m.pressure.clip_negative_pressure:
+        np.maximum(p_rows, 0.0, out=p_rows)
+    pressure = np.zeros(s.size)
+    pressure[rows] = p_rows
+    pressure[~ctx.has_pressure] = 0.0  # the spare rows' p (zero to the solver's tolerance)
+    ctx.pressure = pressure
+
+
+def correct(ctx) -> None:
+    """u' = -dt/rho grad p (Eq. 15, Eq. 4) [+ dynamic stabilisation, Tsuruta et al. 2013];
+    u = u* + u', r = r* + u' dt (Eqs. 13-14). The state takes p, n* and the Dirichlet set."""
+    m, p, s, nb = ctx.model, ctx.model.pressure, ctx.state, ctx.nb
+    ld = m.lattice_density
+    near = nb.within(m.re_density)
+    grad_p = pressure_gradient(p.pressure_gradient, ctx.r_star, ctx.pressure, *near,
+                               ctx.moving, ctx.has_pressure, m.re_density, ld.n0, m.dim,
+                               ctx.period, ctx.volume)
+    u_corr = -ctx.dt / m.material.density * grad_p
+    if p.dynamic_stabilisation > 0.0:
+        distance = p.dynamic_stabilisation * m.spacing
+        u_corr += dynamic_stabilisation(ctx.r_star, ctx.u_star + u_corr, *nb.within(distance),
+                                        ctx.moving, distance, p.ds_relaxation, ctx.dt,
+                                        ctx.period)
+    s.velocity = ctx.u_star + u_corr
+    s.position = advance(ctx, ctx.r_star, u_corr)
+    s.pressure = ctx.pressure
+    s.number_density = ctx.n_star
+    s.free_surface = ctx.system[3]
+
+
+def _preconditioner_matrix(model, dt, position, nb, has_pressure, dirichlet, number_density,
+                           source, period, volume, rows_mask):
+    """The step's PPE over the same rows and Dirichlet set, assembled with r_e =
+    ``preconditioner_radius`` (sparser; amg-cg builds its hierarchy on it)."""
+    re = model.solvers.preconditioner_radius * model.spacing
+    lc = lattice_constants(model.spacing, re, model.dim)
+    return assemble_ppe(position, *nb.within(re), has_pressure, dirichlet, number_density,
+                        source, re_lap=re, n0_lap=lc.n0, lam=lc.lam, dim=model.dim,
+                        compressibility_diag=_compressibility_diag(model, lc, dt),
+                        period=period, volume=volume, rows_mask=rows_mask)[0]
+
+
+def _compressibility_diag(model, lattice, dt):
+    """c = (lambda n0_lap / 2d) rho kappa / dt^2 of the PPE (physics/pressure.py)."""
+    return (lattice.lam * lattice.n0 / (2.0 * model.dim)) * model.material.density \
+        * model.pressure.compressibility / dt**2

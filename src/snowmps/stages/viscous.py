@@ -1,0 +1,164 @@
+"""The viscous and gravity terms of the step (Saito et al. 2012, Eqs. 9-10; physics/viscosity.py,
+physics/stress.py).
+
+While the viscous term is explicit, the prediction is Eq. 10, u* = u + (div(eta' grad u)/rho +
+g) dt, with div(eta' grad u) pairwise or with the yield part of eta' as a particle stress
+(``viscous_form``). Once dt exceeds the explicit limit (``viscous_scheme = "auto"``, or
+always with ``"implicit"``), the prediction carries gravity only, and after the projection a
+backward-Euler step (I - dt/rho div(eta' grad)) u = u' solves the viscous term on the
+projected velocity, eta' with this step's pressure in tau0.
+
+Why the implicit viscous solve comes last: solved before the projection (Eq. 10's place) it
+would see the gravity impulse first, and a Bingham plug's eta' (up to eta + m tau0) with
+no-slip walls would hold the snow up against gravity by viscosity, for the normal component
+too, leaving the pressure near zero (measured: a resting layer's bed pressure 30 % below
+rho g h, the yield stress tau0 = p tan(phi) with it, and the layer creeping down a slope
+flatter than phi). After the projection the pressure carries the weight and the viscous step
+acts on the divergence-free part only.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..physics.stress import gradient_matrices, near_free_surface, stress_operator, \
+    velocity_gradient
+from ..physics.viscosity import assemble_viscous, explicit_limit, predict_velocity
+from ..solvers.linear import SolveInfo
+from .motion import advance
+
+
+def predict(ctx) -> None:
+    """u* (Eq. 10, or gravity alone when the viscous term waits for the implicit solve) and
+    r* = r + u* dt (Eq. 11)."""
+    s, model, dt, moving = ctx.state, ctx.model, ctx.dt, ctx.moving
+    ctx.implicit = use_implicit(model, dt, ctx.viscosity, moving)
+    if ctx.implicit:
+        u_star = s.velocity.copy()
+        u_star[moving] += dt * model.gravity_vector
+    else:
+        u_star = _explicit_velocity(ctx)
+    ctx.u_star = u_star
+    ctx.r_star = advance(ctx, s.position, u_star)
+
+
+def _explicit_velocity(ctx):
+    s, model, nb, dt, moving = ctx.state, ctx.model, ctx.nb, ctx.dt, ctx.moving
+    ll, v = model.lattice_laplacian, model.viscous
+    stress = model.particle_stress
+    pair_eta = pair_viscosity(model, ctx.viscosity, moving) if stress else ctx.viscosity
+    u_star = predict_velocity(s.position, s.velocity, nb.indptr, nb.indices, moving,
+                              pair_eta, model.material.density, model.gravity_vector, dt,
+                              model.re_laplacian, ll.n0, ll.lam, model.dim,
+                              v.viscosity_mean == "midpoint" and not stress, ctx.shear_rate,
+                              s.pressure, model.law_parameters, s.wall_depth, ctx.gap,
+                              v.wall_mirror_beta_max, ctx.period, ctx.volume)
+    if stress:  # the particle-stress part of eta' (physics/stress.py)
+        k, k0, c = yield_operator(s, model, ctx.work, nb, moving, ctx.viscosity, ctx.gap,
+                                  ctx.volume)
+        rows = np.flatnonzero(moving)
+        u_star[rows] -= dt * (k @ s.velocity[rows] + k0 - c)
+    return u_star
+
+
+def viscous_solve(ctx) -> None:
+    """The implicit viscous step after the projection; its change of velocity also moves the
+    particles: r = r^m + u^(m+1) dt."""
+    s, model, moving = ctx.state, ctx.model, ctx.moving
+    eta = ctx.viscosity
+    if not model.rheology.is_newtonian:  # tau0 from this step's pressure
+        eta = model.rheology.viscosity(ctx.shear_rate, ctx.pressure, model.dynamic_viscosity)
+        eta[~moving] = 0.0
+        s.viscosity = eta
+    u_new, ctx.viscous = implicit_viscous_velocity(s, model, ctx.work, ctx.nb, moving, eta,
+                                                   ctx.gap, ctx.dt, ctx.volume)
+    s.position = advance(ctx, s.position, u_new - s.velocity)
+    s.velocity = u_new
+
+
+def use_implicit(model, dt: float, eta: np.ndarray, moving: np.ndarray) -> bool:
+    scheme = model.viscous.viscous_scheme
+    if scheme != "auto":
+        return scheme == "implicit"
+    eta_max = float(eta.max()) if moving.any() else 0.0
+    return dt > explicit_limit(eta_max, model.material.density, model.spacing,
+                               model.time.diffusion_number)
+
+
+def implicit_viscous_velocity(state, model, work, nb, moving, eta, gap, dt, volume=None):
+    """Backward-Euler viscous step on the projected velocity (no body force: gravity went in
+    before the projection): one SPD system, solved for each velocity component with the
+    current velocity as the first guess. Returns (u, SolveInfo summed over components)."""
+    a, rhs, rows = viscous_system(state, model, work, nb, moving, eta, gap, dt, volume)
+    u_star = state.velocity.copy()
+    total = SolveInfo(0, 0.0, True, 0.0, 0.0, False)
+    components = (0, 2) if model.dim == 2 else (0, 1, 2)
+    for c in components:
+        x, info = work.viscous_solver.solve(a, rhs[:, c], state.velocity[rows, c])
+        u_star[rows, c] = x
+        total = SolveInfo(total.iterations + info.iterations, max(total.residual, info.residual),
+                          total.converged and info.converged,
+                          total.setup_seconds + info.setup_seconds,
+                          total.solve_seconds + info.solve_seconds, total.rebuilt or info.rebuilt)
+    return u_star, total
+
+
+def viscous_system(state, model, work, nb, moving, eta, gap, dt, volume=None):
+    """(A, rhs, rows) of the backward-Euler viscous step (physics/viscosity.assemble_viscous);
+    with the particle stress (``model.particle_stress``) the pairs carry eta + theta eta_y only
+    (pair_viscosity) and dt K of physics/stress.py the rest of eta'."""
+    ll, v = model.lattice_laplacian, model.viscous
+    stress = model.particle_stress
+    pair_eta = pair_viscosity(model, eta, moving) if stress else eta
+    a, rhs, rows = assemble_viscous(state.position, state.velocity, nb.indptr, nb.indices,
+                                    moving, pair_eta, rho=model.material.density,
+                                    gravity=np.zeros(3), dt=dt,
+                                    re_lap=model.re_laplacian, n0_lap=ll.n0, lam=ll.lam,
+                                    dim=model.dim,
+                                    pair_mean="harmonic" if stress else v.viscosity_mean,
+                                    shear_rate=state.shear_rate, pressure=state.pressure,
+                                    law=model.law_parameters, wall_depth=state.wall_depth,
+                                    gap=gap, beta_max=v.wall_mirror_beta_max,
+                                    period=work.period, volume=volume)
+    if stress:
+        k, k0, c = yield_operator(state, model, work, nb, moving, eta, gap, volume)
+        a = (a + dt * k).tocsr()
+        rhs = rhs - dt * (k0 - c)
+    return a, rhs, rows
+
+
+def pair_viscosity(model, eta, moving):
+    """The particle viscosity the pairs carry with ``viscous_form = "stress"``:
+    eta + theta eta_y, theta = ``yield_pair_fraction`` (physics/stress.py: the pairs' share
+    damps the null mode of Eq. 4), with the harmonic pair mean. (With a given dilatant k below
+    eta / gdot, eta' < eta and the pairs still carry eta: eta_y is clipped at 0.)"""
+    eta0 = model.dynamic_viscosity
+    theta = model.viscous.yield_pair_fraction
+    return np.where(moving, eta0 + theta * np.maximum(eta - eta0, 0.0), 0.0)
+
+
+def yield_operator(state, model, work, nb, moving, eta, gap, volume=None):
+    """K, k0, c of physics/stress.stress_operator for (1 - theta) eta_y, eta_y = eta' - eta, over
+    the moving particles (clipped at 0: a given dilatant k below eta/gdot would make it
+    negative; theta = ``yield_pair_fraction``, the share on the pairs), c at the current
+    velocity."""
+    grads, known, rows = gradient_matrices(
+        state.position, state.velocity, *nb.within(model.re_shear_rate), moving,
+        re=model.re_shear_rate, n0=model.lattice_shear_rate.n0, dim=model.dim,
+        wall_depth=state.wall_depth, gap=gap, beta_max=model.viscous.wall_mirror_beta_max,
+        period=work.period, volume=volume)
+    eta0 = model.dynamic_viscosity
+    share = 1.0 - model.viscous.yield_pair_fraction
+    eta_yield = share * np.maximum(eta[rows] - eta0, 0.0)
+    velocity = state.velocity[rows]
+    # eta_y for the lagged term at |grad u| (Frobenius), not at sqrt(2 D:D): equal in simple
+    # shear, but in a rotation sqrt(2 D:D) ~ 0 would leave eta_y at m tau0 and tau = eta_y grad u
+    # unbounded; so tau <= tau0 (Bingham branch) whatever the flow
+    grad = velocity_gradient(grads, known, velocity)
+    gradient_norm = np.sqrt(np.einsum("iab,iab->i", grad, grad))
+    eta_now = model.rheology.viscosity(gradient_norm, state.pressure[rows], eta0)
+    surface = near_free_surface(state.position, *nb.within(model.re_shear_rate), moving,
+                                state.free_surface, model.re_shear_rate, work.period)
+    return stress_operator(grads, known, eta_yield, velocity, rho=model.material.density,
+                           eta_yield_now=share * np.maximum(eta_now - eta0, 0.0),
+                           bulk=~surface[rows])
