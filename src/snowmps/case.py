@@ -12,6 +12,7 @@ import numpy as np
 
 from .model import MPSModel
 from .state import ParticleState
+from .walls.geometry import WallGeometry
 
 
 @dataclass
@@ -67,5 +68,8 @@ class Case:
     runout_start_x: float = -np.inf
     # the peak-value rasters' grid; None: 2 l0 cells over the walls' extent, flat
     raster: Raster | None = None
+    # the walls as bodies (walls/geometry.py): what the surface wall model works with, and
+    # what is drawn as the walls' surface; None: the walls are only particles
+    walls: WallGeometry | None = None
     # what describes the case for its record and the validations (geometry, the scenario)
     parameters: dict = field(default_factory=dict)

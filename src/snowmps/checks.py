@@ -21,7 +21,6 @@ from __future__ import annotations
 import numpy as np
 
 from .diagnostics import kinetic_energy, max_speed, obstacle_retention
-from .physics.forces import obstacle_forces
 from .state import Kind
 
 
@@ -99,18 +98,16 @@ class EnergyCheck:
 
 class ObstacleForces:
     """Per named obstacle: the pressure force of the snow on it and its peak pressure this
-    step (physics/forces.py), as rows for obstacle_forces.csv, and the peaks of the run."""
+    step (the wall model's: physics/forces.py for particle walls), as rows for
+    obstacle_forces.csv, and the peaks of the run."""
 
     def __init__(self):
         self.rows: list[dict] = []
 
     def __call__(self, sim, info) -> None:
-        st, m, nb = sim.state, sim.model, sim.work.neighbors
         names = sim.case.obstacles
-        f, peak = obstacle_forces(st.position, st.pressure, st.kind == Kind.MOVING, st.tag,
-                                  nb.indptr, nb.indices, len(names), m.re_density,
-                                  m.lattice_density.n0, m.dim, m.particle_volume,
-                                  sim.work.period, st.volumes)
+        f, peak = sim.work.walls.obstacle_forces(sim.state, sim.work.neighbors, sim.model,
+                                                 sim.work.period, len(names))
         self.rows = [dict(step=sim.steps, time_s=sim.time, obstacle=name, Fx_N=f[k, 0],
                           Fy_N=f[k, 1], Fz_N=f[k, 2], F_N=float(np.linalg.norm(f[k])),
                           peak_pressure_Pa=peak[k]) for k, name in enumerate(names)]

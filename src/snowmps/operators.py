@@ -197,7 +197,8 @@ def smallest_eigenvalue_sym3(m00, m01, m02, m11, m12, m22):
 
 @nb.njit(parallel=True, cache=True)
 def corrected_gradient(position, phi, indptr, indices, rows, corrected, contributes, re, n0,
-                       dim, period=None, volume=None, phi_ref=None, min_condition=0.05):
+                       dim, period=None, volume=None, phi_ref=None, min_condition=0.05,
+                       extra_sum=None, extra_moment=None):
     """Eq. 4, made exact for linear fields at the particles flagged ``corrected``.
 
     There the sum of Eq. 4 is multiplied by the inverse of the particle's own moment matrix,
@@ -214,6 +215,10 @@ def corrected_gradient(position, phi, indptr, indices, rows, corrected, contribu
     w_ij with ref = ``phi_ref`` (None: phi itself, Eq. 4 as printed; the pressure gradient of
     Koshizuka & Oka 1996 passes the neighbourhood minimum of p). This is the one Eq. 4 kernel:
     :func:`gradient_from` and :func:`gradient` call it with no particle flagged.
+
+    ``extra_sum`` (n, 3) and ``extra_moment`` (n, 6: xx, xy, xz, yy, yz, zz) are neighbours
+    that are not particles, added to the sum and to M_i before the inversion: the surface
+    walls' virtual points (walls/stamps.py). None: none.
     """
     n = position.shape[0]
     out = np.zeros((n, 3))
@@ -249,6 +254,17 @@ def corrected_gradient(position, phi, indptr, indices, rows, corrected, contribu
                     m11 += w * dy * dy
                     m12 += w * dy * dz
                     m22 += w * dz * dz
+        if extra_sum is not None:
+            gx += extra_sum[i, 0]
+            gy += extra_sum[i, 1]
+            gz += extra_sum[i, 2]
+        if extra_moment is not None and flagged:
+            m00 += extra_moment[i, 0]
+            m01 += extra_moment[i, 1]
+            m02 += extra_moment[i, 2]
+            m11 += extra_moment[i, 3]
+            m12 += extra_moment[i, 4]
+            m22 += extra_moment[i, 5]
         use = False
         if flagged:
             if dim == 2:  # the x-z plane: y out of M

@@ -187,7 +187,7 @@ class Performance(Settings):
                                  "builds", unit="list builds", lo=1, integer=True)
 
 
-WALL_MODEL_NAMES = ("particles",)  # the registry of snowmps/walls (walls.WALL_MODELS)
+WALL_MODEL_NAMES = ("particles", "surface")  # the registry of snowmps/walls (WALL_MODELS)
 
 
 @dataclass(frozen=True)
@@ -195,8 +195,9 @@ class WallSettings(Settings):
     """How walls are represented and built (the paper's Figs. 2-3; snowmps/walls)."""
 
     wall_model: str = param("particles", "the wall model: 'particles', the inner- and "
-                            "dummy-wall layers of Figs. 2-3", choices=WALL_MODEL_NAMES,
-                            key="walls")
+                            "dummy-wall layers of Figs. 2-3, or 'surface', walls as geometry "
+                            "whose part of every sum comes from the distance to the surface "
+                            "(docs/walls.md)", choices=WALL_MODEL_NAMES, key="walls")
     wall_refinement: int = param(1, "2: the wall layer facing the snow completed to l0/2 "
                                  "along the wall against leakage (Fig. 3, volume-less "
                                  "guards); 1: the plain layout of Fig. 2", choices=(1, 2))

@@ -94,7 +94,7 @@ class Simulation:
         self.callbacks = list(callbacks or [])  # the user's, after the per-step writers
         self.default_callbacks = default_callbacks(case)
         self.writers: list = []  # made when the run starts (output/writers.py)
-        self.work = Workspace(self.model)
+        self.work = Workspace(self.model, case.walls)
         self.progress = self._new_progress()
         self.resumed = False
         self.stop_signal: int | None = None
@@ -109,11 +109,14 @@ class Simulation:
         ke = kinetic_energy(s, m.particle_mass)
         # particles leaving the domain (beyond the walls' bounding box by r_e,lap, sideways or
         # below; upwards they come back) are removed (checks.ParticleRemoval)
-        domain = None
+        domain = self.work.walls.domain()
         fixed = s.position[s.kind != Kind.MOVING]
-        if len(fixed):
+        if domain is not None:
+            domain = (np.array(domain[0], float), np.array(domain[1], float))
+        elif len(fixed):
             margin = m.re_laplacian
             domain = (fixed.min(axis=0) - margin, fixed.max(axis=0) + margin)
+        if domain is not None:
             periodic = np.array(m.periodic_length) > 0  # periodic axes never let one go
             domain[0][periodic] = -np.inf
             domain[1][periodic] = np.inf
@@ -219,10 +222,18 @@ class Simulation:
             r = self.case.raster
             return PeakFields(r.grid, m.spacing, m.dim, r.cos_slope, m.material.density)
         fixed = self.state.position[self.state.kind != Kind.MOVING]
-        if not len(fixed):
+        domain = self.work.walls.domain()
+        if domain is not None:  # surface walls: the domain without its margin, or the snow's
+            lo = np.array(domain[0], float) + m.re_laplacian
+            hi = np.array(domain[1], float) - m.re_laplacian
+            p = self.state.position
+            lo = np.where(np.isfinite(lo), lo, p.min(axis=0))
+            hi = np.where(np.isfinite(hi), hi, p.max(axis=0))
+        elif len(fixed):
+            lo, hi = fixed.min(axis=0), fixed.max(axis=0)
+        else:
             return None
         cs = 2 * m.spacing
-        lo, hi = fixed.min(axis=0), fixed.max(axis=0)
         nx = max(1, int(np.ceil((hi[0] - lo[0]) / cs)))
         if m.dim == 2:
             grid = Grid(float(lo[0]), -0.5 * cs, cs, nx, 1)
@@ -244,7 +255,7 @@ class Simulation:
             return
         trial = self.state.copy()
         dt = self.model.stable_dt(0.0, self.model.dynamic_viscosity)
-        step(trial, self.model, Workspace(self.model), dt)
+        step(trial, self.model, Workspace(self.model, self.case.walls), dt)
         order = np.argsort(trial.particle_id)
         back = order[np.searchsorted(trial.particle_id[order], self.state.particle_id)]
         self.state.pressure = trial.pressure[back].copy()

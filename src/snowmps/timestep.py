@@ -85,12 +85,12 @@ class Workspace:
     """What a run reuses between steps: the neighbour list, the linear solvers and the wall
     model (walls/base.py)."""
 
-    def __init__(self, model: MPSModel):
+    def __init__(self, model: MPSModel, geometry=None):
         s = model.solvers
         self.model = model
         self.solver = PressureSolver(s.solver, s.solver_rtol, s.solver_maxiter)
         self.viscous_solver = PressureSolver(s.viscous_solver, s.viscous_rtol, s.solver_maxiter)
-        self.walls = make_walls(model)
+        self.walls = make_walls(model, geometry)  # geometry: the case's walls as bodies
         self.neighbors: NeighborList | None = None
         self.builds = 0
         # None when no axis is periodic: the kernels then compile without any wrapping

@@ -26,7 +26,7 @@ from ..case import Case
 from ..model import MPSModel
 from ..physics.rheology import Rheology
 from ..state import Kind, ParticleState
-from ..walls import prepare_state
+from ..walls import geometry, prepare_state
 from .tanks import snap
 
 PERIOD_CELLS = 12  # channel length in l0: the neighbour search needs >= 3 cells of r_lap + skin
@@ -71,7 +71,7 @@ def bingham_poiseuille(dim: int = 2, spacing: float = 0.005, half_width: float =
         description=f"{dim}D Bingham channel 2H = {2 * h} m, tau0 = {yield_stress} Pa, "
                     f"eta = {viscosity} Pa s, periodic in x",
         model=model, state=prepare_state(_state(fluid, [bed, lid]), model),
-        end_time=end_time,
+        end_time=end_time, walls=geometry.slabs(0.0, 2 * h, model.re_laplacian),
         output_interval=end_time / 10,
         parameters=dict(half_width=h, body_force=force, yield_stress=yield_stress,
                         viscosity=viscosity, density=density, length=length,
@@ -104,7 +104,7 @@ def slope_layer(dim: int = 2, spacing: float = 0.005, depth: float = 0.05,
         description=f"{dim}D layer {h} m deep on a {slope_deg} deg slope, c = {adhesive_force}"
                     f" Pa, phi = {friction_angle_deg} deg, periodic along the slope",
         model=model, state=prepare_state(_state(fluid, [bed]), model),
-        end_time=end_time,
+        end_time=end_time, walls=geometry.slabs(0.0, None, model.re_laplacian),
         output_interval=end_time / 10,
         parameters=dict(depth=h, slope_deg=slope_deg, density=density, viscosity=viscosity,
                         adhesive_force=adhesive_force, friction_angle_deg=friction_angle_deg,

@@ -18,7 +18,7 @@ from ..memory import estimated_need, require_memory
 from ..model import MPSModel
 from ..physics.rheology import Rheology
 from ..state import Kind, ParticleState
-from ..walls import prepare_state
+from ..walls import geometry, prepare_state
 from .tanks import check_tank_fits, snap
 
 SNOW = dict(density=200.0, viscosity=0.012, adhesive_force=0.0, friction_angle_deg=24.0)
@@ -65,6 +65,7 @@ def snow_block(dim: int = 3, spacing: float = 0.01, slope_deg: float = 35.0,
                     f"{length} m long ({rheology})",
         model=model, state=prepare_state(state, model), end_time=end_time,
         output_interval=0.1,
+        walls=geometry.tank([0, 0, 0], [length, w, height], dim, margin=model.re_laplacian),
         parameters=dict(slope_deg=slope_deg, block_length=lb, block_height=hb, width=w,
                         chute_length=length, **SNOW, rheology=rheology,
                         cover_thickness=tc),
@@ -134,6 +135,7 @@ def slope_runout(spacing: float = 0.01, slope_deg: float = 35.0, slope_length: f
         model=model, state=prepare_state(state, model), end_time=end_time,
         output_interval=0.1,
         flow_direction=np.array([1.0, 0.0, 0.0]), front_origin=float(x0),
+        walls=geometry.profile(xs, zs, 2, margin=model.re_laplacian),
         parameters=dict(slope_deg=slope_deg, slope_length=slope_length,
                         runout_length=runout_length, block_length=block_length,
                         block_height=block_height, **SNOW, rheology=rheology,

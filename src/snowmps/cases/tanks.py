@@ -10,10 +10,10 @@ import numpy as np
 
 from ..geometry import lattice_block, tank_walls, wall_layout
 from ..case import Case
-from ..memory import BYTES_PER_PARTICLE, require_memory
+from ..memory import BYTES_PER_PARTICLE, estimated_need, require_memory
 from ..model import MPSModel
 from ..state import Kind, ParticleState
-from ..walls import prepare_state
+from ..walls import geometry, prepare_state
 
 # The engine's water scheme: the corrected gradient with the half-layer surface pressure
 # keeps a still tank still and its pressure hydrostatic from the surface of the particle
@@ -105,6 +105,8 @@ def hydrostatic(dim: int = 2, spacing: float = 0.02, height: float = 0.5, width:
         model=model, end_time=end_time,
         state=prepare_state(_state(fluid, walls, wall_kind, wall_depth), model),
         output_interval=end_time / 20,
+        walls=geometry.tank([0, 0, 0], [width, width, height + freeboard * spacing], dim,
+                            margin=model.re_laplacian),
         parameters=dict(height=height, width=width, wall_layers=layers),
     )
 
@@ -146,7 +148,63 @@ def dam_break(dim: int = 2, spacing: float = 0.01, a: float = DAM_BREAK_A,
         model=model, end_time=end_time,
         state=prepare_state(_state(fluid, walls, wall_kind, wall_depth), model),
         output_interval=0.02,
+        walls=geometry.tank([0, 0, 0], [length, width, tank_height], dim,
+                            periodic_y=periodic_span, margin=model.re_laplacian),
         parameters=dict(a=a, tank_length=length, width=width, tank_height=tank_height,
                         wall_layers=layers, periodic_span=periodic_span),
     )
 
+
+def tilted_tank(dim: int = 2, spacing: float = 0.01, height: float = 0.3, width: float = 0.3,
+                angle_deg: float = 30.0, freeboard: float = 3.0, end_time: float = 2.0,
+                **model_options) -> Case:
+    """Still water in a tank turned by ``angle_deg`` about y against the particle lattice,
+    gravity turned with it (so the water is at rest at depth ``height`` over the floor).
+
+    The water fills the lattice points inside the turned tank. Particle walls are the lattice
+    points outside it within the wall thickness: a staircase along each face (inner walls
+    within ``inner`` l0 of a face, each with its distance to the faces as its depth). Surface
+    walls are the tank's turned faces. Tests walls that are not aligned with the lattice
+    (validate/tilted_tank.py)."""
+    a = np.radians(angle_deg)
+    axes = np.array([[np.cos(a), 0.0, -np.sin(a)], [0.0, 1.0, 0.0],
+                     [np.sin(a), 0.0, np.cos(a)]])  # rows: the tank's x, y, z in the lattice
+    g = 9.81
+    model = MPSModel(dim=dim, spacing=spacing, gravity=tuple(-g * axes[2]),
+                     **{**WATER, **model_options})
+    inner, layers = wall_layout(model.discretisation)
+    height = snap(height, spacing, "height", MIN_TANK_LAYERS)
+    width = snap(width, spacing, "width", MIN_TANK_LAYERS)
+    top = height + freeboard * spacing
+    t = layers * spacing
+    span = np.array([width, width if dim == 3 else 0.0, top])
+    corners = np.array([[u, v, w] for u in (-t, width + t) for v in (-t, span[1] + t)
+                        for w in (-t, top)]) @ axes
+    lo, hi = corners.min(axis=0), corners.max(axis=0)
+    require_memory(estimated_need(volume=np.prod(hi[[0, 2]] - lo[[0, 2]])
+                                  * ((hi[1] - lo[1]) if dim == 3 else 1.0), wall_area=0.0,
+                                  layers=0, dim=dim), spacing)
+    grid = lattice_block(np.floor(lo / spacing) * spacing, np.ceil(hi / spacing) * spacing,
+                         spacing, dim)
+    local = grid @ axes.T  # the tank's coordinates of each lattice point
+    below = np.maximum(-local, 0.0)
+    above = np.maximum(local - span, 0.0)
+    if dim == 2:
+        below[:, 1] = above[:, 1] = 0.0
+    above[:, 2] = 0.0  # open top
+    outside = np.sqrt((below ** 2).sum(axis=1) + (above ** 2).sum(axis=1))
+    in_height = local[:, 2] < top
+    fluid = grid[(outside == 0) & (local[:, 2] < height)]
+    wall = (outside > 0) & (outside < t) & in_height
+    walls, depth = grid[wall], outside[wall]
+    kind = np.where(depth < inner * spacing, Kind.INNER_WALL, Kind.DUMMY_WALL).astype(np.int8)
+    return Case(
+        name="tilted-tank",
+        description=f"{dim}D still water {height} m deep in a {width} m tank turned "
+                    f"{angle_deg} deg against the lattice",
+        model=model, end_time=end_time, output_interval=end_time / 20,
+        state=prepare_state(_state(fluid, walls, kind, depth), model),
+        walls=geometry.tank_turned(width, span[1], top, axes, dim, model.re_laplacian),
+        parameters=dict(height=height, width=width, angle_deg=angle_deg, wall_layers=layers,
+                        axes=axes.tolist()),
+    )

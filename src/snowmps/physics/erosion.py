@@ -77,10 +77,12 @@ class ErosionDeposition(Settings):
 
 
 @nb.njit(inline="always")
-def _slope_tangent(position, kind, indptr, indices, i, down, re, period):
-    """tan(theta) of the bed under particle i from its fixed neighbours within re (inf for an
-    overhang or a vertical wall, -1 without fixed neighbours)."""
+def _slope_tangent(position, kind, indptr, indices, i, down, re, period, wall_bed):
+    """tan(theta) of the bed under particle i from its fixed neighbours within re and the
+    surface walls' ``wall_bed`` (inf for an overhang or a vertical wall, -1 without either)."""
     bx = by = bz = 0.0
+    if wall_bed is not None:
+        bx, by, bz = wall_bed[i, 0], wall_bed[i, 1], wall_bed[i, 2]
     for kk in range(indptr[i], indptr[i + 1]):
         j = indices[kk]
         if kind[j] == MOVING:
@@ -105,13 +107,15 @@ def _slope_tangent(position, kind, indptr, indices, i, down, re, period):
 @nb.njit(parallel=True, cache=True)
 def transitions(position, velocity, kind, pressure, mobilised, indptr, indices, down, re,
                 contact, cos_cone, cohesion, tan_phi, deposition_speed, erosion_speed, min_load,
-                period):
+                period, wall_support=None, wall_bed=None):
     """Masks (deposit, erode) of Eq. 23 for this step (see the module docstring).
 
     ``down`` is the unit vector of gravity, ``re`` the radius for the bed direction (m),
     ``contact`` the contact distance (m), ``cos_cone`` the cosine of the support cone,
     ``min_load`` the smallest load p counted (Pa): rho |g| l0 / 2, the weight of half a
-    particle layer, which a free-surface particle's Dirichlet p = 0 leaves out."""
+    particle layer, which a free-surface particle's Dirichlet p = 0 leaves out.
+    ``wall_support`` (bool) and ``wall_bed`` ((n, 3), sum w r / r^2): what the surface walls
+    add to the support and to the bed direction (walls/surface.py); None: particle walls."""
     n = position.shape[0]
     deposit = np.zeros(n, dtype=np.bool_)
     erode = np.zeros(n, dtype=np.bool_)
@@ -124,6 +128,8 @@ def transitions(position, velocity, kind, pressure, mobilised, indptr, indices, 
             if not mobilised[i] or speed2 >= v2:
                 continue
             supported = False
+            if wall_support is not None:
+                supported = wall_support[i]
             for kk in range(indptr[i], indptr[i + 1]):
                 j = indices[kk]
                 if kind[j] != INNER_WALL and kind[j] != ERODIBLE:
@@ -135,7 +141,7 @@ def transitions(position, velocity, kind, pressure, mobilised, indptr, indices, 
                     break
             if not supported:
                 continue
-            t = _slope_tangent(position, kind, indptr, indices, i, down, re, period)
+            t = _slope_tangent(position, kind, indptr, indices, i, down, re, period, wall_bed)
             if max(pressure[i], min_load) * (t - tan_phi) <= cohesion:
                 deposit[i] = True
         elif k == ERODIBLE:
@@ -153,7 +159,7 @@ def transitions(position, velocity, kind, pressure, mobilised, indptr, indices, 
                     break
             if not touched:
                 continue
-            t = _slope_tangent(position, kind, indptr, indices, i, down, re, period)
+            t = _slope_tangent(position, kind, indptr, indices, i, down, re, period, wall_bed)
             if max(pressure[i], min_load) * (t - tan_phi) > cohesion:
                 erode[i] = True
     return deposit, erode

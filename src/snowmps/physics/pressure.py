@@ -294,7 +294,7 @@ def local_minimum_pressure(position, pressure, indptr, indices, has_pressure, re
 
 
 def pressure_gradient(name, position, pressure, indptr, indices, moving, has_pressure, re, n0,
-                      dim, period=None, volume=None):
+                      dim, period=None, volume=None, wall_g=None, wall_hg=None, wall_m=None):
     """Eq. 4 applied to p for moving particles.
 
     ``koshizuka-oka``: p_i in Eq. 4 is replaced by the local minimum p^_i (Koshizuka & Oka
@@ -319,24 +319,34 @@ def pressure_gradient(name, position, pressure, indptr, indices, moving, has_pre
     ``surface_pressure``, :func:`half_layer_pressure`), which removes that offset;
     docs/validation.md, "Gradient correction".
     ``period``: periodic box lengths (m, 0 = open axis), see :mod:`snowmps.operators`.
+
+    Surface walls (walls/stamps.py) add their virtual points: ``wall_hg`` is their
+    sum (p_k - p_i) r w / r^2 with the wall's hydrostatically continued pressure, ``wall_g``
+    their sum r w / r^2 (for the offset p_i - p^_i of ``koshizuka-oka``), ``wall_m`` their
+    moments (for ``corrected``); None: particle walls, already among the neighbours.
     """
     period = as_period(period)
     if name not in GRADIENTS:
         raise ValueError(f"unknown pressure gradient {name!r}; valid: {', '.join(GRADIENTS)}")
     if name == "corrected":
         return corrected_gradient(position, pressure, indptr, indices, moving, moving,
-                                  has_pressure, re, n0, dim, period, volume)
+                                  has_pressure, re, n0, dim, period, volume, None, 0.05,
+                                  wall_hg, wall_m)
     if name == "plain":
         reference = pressure
     else:
         reference = local_minimum_pressure(position, pressure, indptr, indices, has_pressure, re,
                                            period)
-    return gradient_from(position, pressure, reference, indptr, indices, moving, has_pressure,
+    grad = gradient_from(position, pressure, reference, indptr, indices, moving, has_pressure,
                          re, n0, dim, period, volume)
+    if wall_hg is not None:
+        extra = wall_hg + (pressure - reference)[:, None] * wall_g
+        grad += np.where(moving[:, None], (dim / n0) * extra, 0.0)
+    return grad
 
 
 def half_layer_pressure(position, pressure, indptr, indices, surface, has_pressure, re, n0,
-                        dim, spacing, period=None, volume=None):
+                        dim, spacing, period=None, volume=None, wall_hg=None, wall_m=None):
     """Dirichlet values for the free-surface particles (model option ``surface_pressure =
     "half-layer"``): the pressure at their centres, half a layer below the surface of the
     particle volumes, p_s = (l0/2) |grad p| (0 elsewhere). The step passes the snow's
@@ -354,7 +364,8 @@ def half_layer_pressure(position, pressure, indptr, indices, surface, has_pressu
     consistent gradient, every pressure is rho g l0/2 lower (docs/validation.md).
     """
     grad = corrected_gradient(position, pressure, indptr, indices, surface, surface,
-                              has_pressure, re, n0, dim, as_period(period), volume)
+                              has_pressure, re, n0, dim, as_period(period), volume, None, 0.05,
+                              wall_hg, wall_m)
     return 0.5 * spacing * np.sqrt((grad ** 2).sum(axis=1))
 
 

@@ -134,10 +134,12 @@ def effective_viscosity(shear_rate, pressure, law):
 
 @nb.njit(parallel=True, cache=True)
 def shear_rate(position, velocity, indptr, indices, rows, re, n0, dim, wall_depth, gap,
-               beta_max, period, volume=None):
+               beta_max, period, volume=None, wall_s=None):
     """gdot_i = sqrt(2 D:D) with grad u from Eq. 4 (every neighbour within r_e counts; wall
     particles with a depth carry the mirrored no-slip velocity of physics/viscosity.py, others
-    their own, normally zero, velocity)."""
+    their own, normally zero, velocity). ``wall_s`` (n, 3): the surface walls' sum
+    sum_k omega beta_k w r / r^2 (walls/stamps.py), whose velocity -(beta_k - 1) u_i gives
+    grad u_a its part -u_i,a wall_s (None: no surface walls)."""
     n = position.shape[0]
     out = np.zeros(n)
     rows_on = np.flatnonzero(rows)  # balanced threads (see operators.py)
@@ -166,6 +168,18 @@ def shear_rate(position, velocity, indptr, indices, rows, re, n0, dim, wall_dept
             gzx += uz * dx
             gzy += uz * dy
             gzz += uz * dz
+        if wall_s is not None:
+            sx, sy, sz = wall_s[i, 0], wall_s[i, 1], wall_s[i, 2]
+            ux, uy, uz = velocity[i, 0], velocity[i, 1], velocity[i, 2]
+            gxx -= ux * sx
+            gxy -= ux * sy
+            gxz -= ux * sz
+            gyx -= uy * sx
+            gyy -= uy * sy
+            gyz -= uy * sz
+            gzx -= uz * sx
+            gzy -= uz * sy
+            gzz -= uz * sz
         c = dim / n0
         dxy = 0.5 * (gxy + gyx)
         dxz = 0.5 * (gxz + gzx)

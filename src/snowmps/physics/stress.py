@@ -103,13 +103,15 @@ def near_free_surface(position, indptr, indices, rows, surface, re, period):
 
 
 def gradient_matrices(position, velocity, indptr, indices, moving, *, re, n0, dim,
-                      wall_depth, gap, beta_max, period=None, volume=None):
+                      wall_depth, gap, beta_max, period=None, volume=None, wall_s=None):
     """Eq. 4 over the moving particles as matrices: (G, known, rows).
 
     G is a list of ``dim`` CSR matrices (m x m; the x and z components in 2D, x, y, z in 3D),
     ``known`` is (m, dim, 3): the part of (grad u_a)_b carried by fixed particles' own
     velocities, so that (grad u_a)_b = G[b] @ u_a[rows] + known[:, b, a]. ``rows`` are the
     particle indices of the matrix rows. Reproduces physics/rheology.shear_rate's gradient.
+    ``wall_s`` (n, 3): the surface walls' sum_k omega beta_k w r / r^2 (walls/stamps.py), on
+    the diagonal as -wall_s (the wall's mirrored velocity is -(beta - 1) u_i).
     """
     period = as_period(period)
     rows = np.flatnonzero(moving)
@@ -125,6 +127,8 @@ def gradient_matrices(position, velocity, indptr, indices, moving, *, re, n0, di
     _gradient_fill(position, velocity, indptr, indices, moving, index, re, dim / n0,
                    wall_depth, gap, float(beta_max), period, volume, g_ptr, g_idx, g_val,
                    known)
+    if wall_s is not None:  # the first entry of each row is its diagonal
+        g_val[g_ptr[:-1]] -= (dim / n0) * wall_s[rows]
     axes = (0, 2) if dim == 2 else (0, 1, 2)
     mats = [sp.csr_matrix((np.ascontiguousarray(g_val[:, b]), g_idx, g_ptr), shape=(m, m))
             for b in axes]

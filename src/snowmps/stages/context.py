@@ -29,6 +29,8 @@ class StepContext:
     volume: np.ndarray | None  # particle volumes (None: all 1, the kernels' fast path)
     seconds: dict
     gap: np.ndarray | None = None  # distance of the moving particles to the wall face
+    wall_now: np.ndarray | None = None  # surface walls' sums at r^m (walls/stamps.py)
+    wall_star: np.ndarray | None = None  # surface walls' sums at r*
     shear_rate: np.ndarray | None = None  # gdot at u^m
     viscosity: np.ndarray | None = None  # eta' at u^m (Eq. 22)
     implicit: bool = False  # the viscous term is solved after the projection

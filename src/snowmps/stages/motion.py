@@ -26,7 +26,9 @@ def collisions(ctx) -> None:
     """Pairs closer than the collision distance at r* bounce (restitution), r* and u* change."""
     p = ctx.model.pressure
     distance = p.collision_distance * ctx.model.spacing
+    before = ctx.r_star
     ctx.r_star, ctx.u_star, ctx.collisions = collide(
         ctx.r_star, ctx.u_star, *ctx.nb.within(distance), ctx.moving, distance, p.restitution,
         ctx.dt, ctx.period)
     wrap(ctx, ctx.r_star)
+    ctx.work.walls.keep_out(ctx, before, ctx.r_star, ctx.u_star)

@@ -12,17 +12,22 @@ from ..operators import lattice_constants, number_density
 from ..physics.pressure import (assemble_ppe, dynamic_stabilisation, half_layer_pressure,
                                 pressure_gradient, source_term)
 from ..physics.surface import detect_free_surface
+from ..walls.stamps import wall_part
 from .motion import advance
 
 
 def density(ctx) -> None:
     """n* (Eq. 7) of the pressure-carrying particles and the free surface (Eq. 19 with the
-    neighbour-count guard)."""
+    neighbour-count guard); surface walls add their share to both."""
     m, p = ctx.model, ctx.model.pressure
     ld = m.lattice_density
     near = ctx.nb.within(m.re_density)
+    ctx.work.walls.at_star(ctx)
     ctx.n_star, count = number_density(ctx.r_star, *near, ctx.has_pressure, ctx.everyone,
                                        m.re_density, ctx.period, ctx.volume)
+    if ctx.wall_star is not None:
+        ctx.n_star += wall_part(ctx.wall_star, "n")
+        count += wall_part(ctx.wall_star, "count")
     ctx.surface = detect_free_surface(ctx.n_star, count, ctx.has_pressure, ld.n0, ld.count,
                                       p.surface_beta, p.surface_beta_count)
 
@@ -38,13 +43,21 @@ def assemble(ctx) -> None:
                          rho=m.material.density, dt=ctx.dt, n0=ld.n0, re=m.re_density,
                          dim=m.dim, relaxation=p.source_relaxation, period=ctx.period,
                          volume=ctx.volume)
+    wall = ctx.wall_star
+    if wall is not None and p.source_term == "tanaka-masunaga":
+        # the wall at rest in div u*, less gravity's part (the hydrostatic wall pressure
+        # carries it): d/n0 sum_k (0 - (u*_i - g dt)).r w / r^2
+        flow = np.where(ctx.moving[:, None], ctx.u_star - ctx.dt * m.gravity_vector, 0.0)
+        div = -(m.dim / ld.n0) * np.einsum("ij,ij->i", flow, wall_part(wall, "g"))
+        source += np.where(ctx.has_pressure, m.material.density / ctx.dt * div, 0.0)
     ppe_rows = ctx.work.walls.ppe_rows(ctx.has_pressure, ctx.walls, nb, ctx.work.solver)
     surface_value = None
     if p.surface_pressure == "half-layer":  # p l0/2 below the surface, lagged one step
         surface_value = half_layer_pressure(ctx.r_star, ctx.state.pressure, *near,
                                             ctx.surface & (ctx.moving | ctx.erodible),
                                             ctx.has_pressure, m.re_density, ld.n0, m.dim,
-                                            m.spacing, ctx.period, ctx.volume)
+                                            m.spacing, ctx.period, ctx.volume,
+                                            wall_part(wall, "hg"), wall_part(wall, "m"))
     a, b, rows, dirichlet = assemble_ppe(ctx.r_star, nb.indptr, nb.indices, ctx.has_pressure,
                                          ctx.surface, ctx.n_star, source,
                                          re_lap=m.re_laplacian, n0_lap=ll.n0, lam=ll.lam,
@@ -53,6 +66,9 @@ def assemble(ctx) -> None:
                                                                                     ctx.dt),
                                          period=ctx.period, volume=ctx.volume,
                                          rows_mask=ppe_rows, dirichlet_value=surface_value)
+    if wall is not None:  # the wall's part of Eq. 5, its pressure continued hydrostatically
+        unknown = ctx.has_pressure[rows] & ~dirichlet[rows]
+        b += np.where(unknown, wall_part(wall, "hl")[rows], 0.0)
     ctx.system = (a, b, rows, dirichlet, ppe_rows, source)
 
 
@@ -84,17 +100,23 @@ def correct(ctx) -> None:
     m, p, s, nb = ctx.model, ctx.model.pressure, ctx.state, ctx.nb
     ld = m.lattice_density
     near = nb.within(m.re_density)
+    wall = ctx.wall_star
     grad_p = pressure_gradient(p.pressure_gradient, ctx.r_star, ctx.pressure, *near,
                                ctx.moving, ctx.has_pressure, m.re_density, ld.n0, m.dim,
-                               ctx.period, ctx.volume)
+                               ctx.period, ctx.volume, wall_part(wall, "g"),
+                               wall_part(wall, "hg"), wall_part(wall, "m"))
     u_corr = -ctx.dt / m.material.density * grad_p
     if p.dynamic_stabilisation > 0.0:
         distance = p.dynamic_stabilisation * m.spacing
         u_corr += dynamic_stabilisation(ctx.r_star, ctx.u_star + u_corr, *nb.within(distance),
                                         ctx.moving, distance, p.ds_relaxation, ctx.dt,
                                         ctx.period)
+        at_wall = ctx.work.walls.stabilise(ctx, ctx.u_star + u_corr)
+        if at_wall is not None:
+            u_corr += at_wall
     s.velocity = ctx.u_star + u_corr
     s.position = advance(ctx, ctx.r_star, u_corr)
+    ctx.work.walls.keep_out(ctx, ctx.r_star, s.position, s.velocity)
     s.pressure = ctx.pressure
     s.number_density = ctx.n_star
     s.free_surface = ctx.system[3]

@@ -20,11 +20,13 @@ acts on the divergence-free part only.
 from __future__ import annotations
 
 import numpy as np
+import scipy.sparse as sp
 
 from ..physics.stress import gradient_matrices, near_free_surface, stress_operator, \
     velocity_gradient
 from ..physics.viscosity import assemble_viscous, explicit_limit, predict_velocity
 from ..solvers.linear import SolveInfo
+from ..walls.stamps import wall_part
 from .motion import advance
 
 
@@ -40,6 +42,7 @@ def predict(ctx) -> None:
         u_star = _explicit_velocity(ctx)
     ctx.u_star = u_star
     ctx.r_star = advance(ctx, s.position, u_star)
+    ctx.work.walls.keep_out(ctx, s.position, ctx.r_star, ctx.u_star)
 
 
 def _explicit_velocity(ctx):
@@ -53,9 +56,13 @@ def _explicit_velocity(ctx):
                               v.viscosity_mean == "midpoint" and not stress, ctx.shear_rate,
                               s.pressure, model.law_parameters, s.wall_depth, ctx.gap,
                               v.wall_mirror_beta_max, ctx.period, ctx.volume)
+    wall_b = wall_part(ctx.wall_now, "b")
+    if wall_b is not None:  # the surface walls' no-slip part: -eta_i sum(omega w beta) u_i
+        coef = 2.0 * model.dim / (ll.lam * ll.n0 * model.material.density)
+        u_star[moving] -= (dt * coef * (pair_eta * wall_b)[moving])[:, None] * s.velocity[moving]
     if stress:  # the particle-stress part of eta' (physics/stress.py)
         k, k0, c = yield_operator(s, model, ctx.work, nb, moving, ctx.viscosity, ctx.gap,
-                                  ctx.volume)
+                                  ctx.volume, wall_part(ctx.wall_now, "s"))
         rows = np.flatnonzero(moving)
         u_star[rows] -= dt * (k @ s.velocity[rows] + k0 - c)
     return u_star
@@ -71,9 +78,11 @@ def viscous_solve(ctx) -> None:
         eta[~moving] = 0.0
         s.viscosity = eta
     u_new, ctx.viscous = implicit_viscous_velocity(s, model, ctx.work, ctx.nb, moving, eta,
-                                                   ctx.gap, ctx.dt, ctx.volume)
+                                                   ctx.gap, ctx.dt, ctx.volume, ctx.wall_now)
+    before = s.position
     s.position = advance(ctx, s.position, u_new - s.velocity)
     s.velocity = u_new
+    ctx.work.walls.keep_out(ctx, before, s.position, s.velocity)
 
 
 def use_implicit(model, dt: float, eta: np.ndarray, moving: np.ndarray) -> bool:
@@ -85,11 +94,13 @@ def use_implicit(model, dt: float, eta: np.ndarray, moving: np.ndarray) -> bool:
                                model.time.diffusion_number)
 
 
-def implicit_viscous_velocity(state, model, work, nb, moving, eta, gap, dt, volume=None):
+def implicit_viscous_velocity(state, model, work, nb, moving, eta, gap, dt, volume=None,
+                              wall=None):
     """Backward-Euler viscous step on the projected velocity (no body force: gravity went in
     before the projection): one SPD system, solved for each velocity component with the
-    current velocity as the first guess. Returns (u, SolveInfo summed over components)."""
-    a, rhs, rows = viscous_system(state, model, work, nb, moving, eta, gap, dt, volume)
+    current velocity as the first guess. Returns (u, SolveInfo summed over components).
+    ``wall``: the surface walls' sums (walls/stamps.py), None for particle walls."""
+    a, rhs, rows = viscous_system(state, model, work, nb, moving, eta, gap, dt, volume, wall)
     u_star = state.velocity.copy()
     total = SolveInfo(0, 0.0, True, 0.0, 0.0, False)
     components = (0, 2) if model.dim == 2 else (0, 1, 2)
@@ -103,10 +114,11 @@ def implicit_viscous_velocity(state, model, work, nb, moving, eta, gap, dt, volu
     return u_star, total
 
 
-def viscous_system(state, model, work, nb, moving, eta, gap, dt, volume=None):
+def viscous_system(state, model, work, nb, moving, eta, gap, dt, volume=None, wall=None):
     """(A, rhs, rows) of the backward-Euler viscous step (physics/viscosity.assemble_viscous);
     with the particle stress (``model.particle_stress``) the pairs carry eta + theta eta_y only
-    (pair_viscosity) and dt K of physics/stress.py the rest of eta'."""
+    (pair_viscosity) and dt K of physics/stress.py the rest of eta'. Surface walls put their
+    no-slip part, dt/rho 2d/(lambda n0) eta_i sum(omega w beta), on the diagonal."""
     ll, v = model.lattice_laplacian, model.viscous
     stress = model.particle_stress
     pair_eta = pair_viscosity(model, eta, moving) if stress else eta
@@ -120,8 +132,13 @@ def viscous_system(state, model, work, nb, moving, eta, gap, dt, volume=None):
                                     law=model.law_parameters, wall_depth=state.wall_depth,
                                     gap=gap, beta_max=v.wall_mirror_beta_max,
                                     period=work.period, volume=volume)
+    wall_b = wall_part(wall, "b")
+    if wall_b is not None:
+        scale = dt * 2.0 * model.dim / (ll.lam * ll.n0 * model.material.density)
+        a = (a + sp.diags(scale * (pair_eta * wall_b)[rows])).tocsr()
     if stress:
-        k, k0, c = yield_operator(state, model, work, nb, moving, eta, gap, volume)
+        k, k0, c = yield_operator(state, model, work, nb, moving, eta, gap, volume,
+                                  wall_part(wall, "s"))
         a = (a + dt * k).tocsr()
         rhs = rhs - dt * (k0 - c)
     return a, rhs, rows
@@ -137,16 +154,16 @@ def pair_viscosity(model, eta, moving):
     return np.where(moving, eta0 + theta * np.maximum(eta - eta0, 0.0), 0.0)
 
 
-def yield_operator(state, model, work, nb, moving, eta, gap, volume=None):
+def yield_operator(state, model, work, nb, moving, eta, gap, volume=None, wall_s=None):
     """K, k0, c of physics/stress.stress_operator for (1 - theta) eta_y, eta_y = eta' - eta, over
     the moving particles (clipped at 0: a given dilatant k below eta/gdot would make it
     negative; theta = ``yield_pair_fraction``, the share on the pairs), c at the current
-    velocity."""
+    velocity. ``wall_s``: the surface walls' part of the gradient (walls/stamps.py)."""
     grads, known, rows = gradient_matrices(
         state.position, state.velocity, *nb.within(model.re_shear_rate), moving,
         re=model.re_shear_rate, n0=model.lattice_shear_rate.n0, dim=model.dim,
         wall_depth=state.wall_depth, gap=gap, beta_max=model.viscous.wall_mirror_beta_max,
-        period=work.period, volume=volume)
+        period=work.period, volume=volume, wall_s=wall_s)
     eta0 = model.dynamic_viscosity
     share = 1.0 - model.viscous.yield_pair_fraction
     eta_yield = share * np.maximum(eta[rows] - eta0, 0.0)

@@ -54,8 +54,11 @@ def run(dim: int, out_dir: Path, spacing: float | None = None, end_time: float |
         z = st.position[fluid, 2]
         layer = np.clip((z / l0).astype(int), 0, n_layers - 1)
         bottom_fluid = st.pressure[fluid][layer == 0].mean()
-        wall = np.isin(st.particle_id, floor_wall_ids)
-        floor = 0.5 * (bottom_fluid + st.pressure[wall].mean())
+        if len(floor_wall_ids):  # particle walls: between the bottom layer and the first wall
+            wall = np.isin(st.particle_id, floor_wall_ids)
+            floor = 0.5 * (bottom_fluid + st.pressure[wall].mean())
+        else:  # surface walls: the bottom layer continued to the floor as the wall does it
+            floor = bottom_fluid + rho_g * float(z[layer == 0].mean())
         p = st.position[fluid]
         lo = -1e-9
         leak = ((p[:, 0] < lo) | (p[:, 0] > width - lo) | (p[:, 2] < lo)).sum()

@@ -1,28 +1,40 @@
 """The interface of a wall model: what the step asks of the walls.
 
-A wall model decides how the walls enter the MPS sums of a step (Saito et al. 2012, Figs.
-2-3, for the particle layers). The step (``snowmps.timestep``) calls it at fixed points and
-nowhere else looks at how walls are made:
+A wall model decides how the walls enter the MPS sums of a step: as particle layers
+(walls/particles.py, the paper's Figs. 2-3) or as surfaces (walls/surface.py). The step
+(``snowmps.timestep``) and the run call it at fixed points and nowhere else look at how walls
+are made:
 
 ``list_rows(state)``
-    which particles need neighbour lists, and near which particles (the rest are walls no
-    snow can reach this list's lifetime);
+    which particles need neighbour lists, and near which particles;
 ``pressure_carriers(state, neighbors)``
     the wall particles whose pressure is solved with the snow this step (Eq. 18's unknowns
     beside the moving and erodible particles);
 ``ppe_rows(has_pressure, walls, neighbors, solver)``
-    the rows of the pressure matrix: the carriers plus any spare rows the model keeps so that
-    the matrix keeps its size (and its AMG hierarchy) while walls become active;
-``gap(state, neighbors, moving, period)``
-    each moving particle's distance to the nearest wall face (m; inf far from walls), for the
-    mirrored no-slip condition (physics/walls.py);
+    the rows of the pressure matrix (the carriers plus any spare rows the model keeps);
+``begin(ctx)``
+    at r^m: the moving particles' gap to the wall (``ctx.gap``, for the mirrored no-slip
+    condition) and what the viscous terms need of the walls (``ctx.wall_now``);
+``at_star(ctx)``
+    at r*: what the density, the pressure equation and the gradient need (``ctx.wall_star``);
+``keep_out(ctx, before, after, velocity)``
+    after a position update: no particle inside a wall;
+``stabilise(ctx, velocity)``
+    the wall's share of the dynamic stabilisation (None: the walls are particles and take
+    part in physics/pressure.dynamic_stabilisation themselves);
+``obstacle_forces(state, neighbors, model, period, n)``
+    the snow's pressure force on each named obstacle and its peak pressure;
+``bed(position, moving, contact, down, cos_cone)``
+    what the walls add to Eq. 23's support and bed direction (None: nothing);
+``domain()``
+    the box the snow must stay in (None: the walls' particles give it);
 ``invalidate()``
     forget what was kept between steps (the particles were reordered or removed);
 ``prepare_state(state, model)`` (a class method)
     the initial particles as this model wants them, called once by every case builder.
 
 A second wall model is one module with a class that implements these and one name in
-:data:`snowmps.walls.WALL_MODELS`.
+:data:`snowmps.walls.WALL_MODELS` (and in ``settings.WALL_MODEL_NAMES``).
 """
 
 from __future__ import annotations
@@ -45,8 +57,26 @@ class WallModel:
                  solver) -> np.ndarray:
         raise NotImplementedError
 
-    def gap(self, state, neighbors, moving: np.ndarray, period) -> np.ndarray:
+    def begin(self, ctx) -> None:
         raise NotImplementedError
+
+    def at_star(self, ctx) -> None:
+        """Nothing by default: particle walls are in the particle sums."""
+
+    def keep_out(self, ctx, before, after, velocity) -> None:
+        """Nothing by default: particle walls repel by pressure and collisions."""
+
+    def stabilise(self, ctx, velocity):
+        return None
+
+    def obstacle_forces(self, state, neighbors, model, period, n_obstacles):
+        raise NotImplementedError
+
+    def bed(self, position, moving, contact, down, cos_cone):
+        return None
+
+    def domain(self):
+        return None
 
     def invalidate(self) -> None:
         """Nothing is kept by default."""

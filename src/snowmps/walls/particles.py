@@ -13,6 +13,7 @@ import numba
 import numpy as np
 
 from ..geometry import refine_wall_face
+from ..physics.forces import obstacle_forces
 from ..physics.walls import wall_gap
 from ..state import Kind
 from .base import WallModel
@@ -84,9 +85,19 @@ class ParticleWalls(WallModel):
                                     model.periodic_length)
         return state
 
-    def gap(self, state, neighbors, moving, period):
-        return wall_gap(state.position, neighbors.indptr, neighbors.indices, moving,
-                        state.wall_depth, period)
+    def begin(self, ctx) -> None:
+        """The moving particles' gap to the wall face, from their wall neighbours."""
+        nb = ctx.nb
+        ctx.gap = wall_gap(ctx.state.position, nb.indptr, nb.indices, ctx.moving,
+                           ctx.state.wall_depth, ctx.period)
+
+    def obstacle_forces(self, state, neighbors, model, period, n_obstacles):
+        """physics/forces.py over the snow's pairs with the obstacles' particles."""
+        m = model
+        return obstacle_forces(state.position, state.pressure, state.kind == Kind.MOVING,
+                               state.tag, neighbors.indptr, neighbors.indices, n_obstacles,
+                               m.re_density, m.lattice_density.n0, m.dim, m.particle_volume,
+                               period, state.volumes)
 
 
 @numba.njit(parallel=True, cache=True)
