@@ -123,7 +123,9 @@ def obstacle_results(sim) -> dict:
     snow that passed it (diagnostics.obstacle_retention)."""
     c = sim.case
     masses = obstacle_retention(sim.state, len(c.obstacles), c.flow_direction,
-                                sim.model.particle_mass, c.runout_start_x)
+                                sim.model.particle_mass, c.runout_start_x,
+                                sim.work.walls.obstacle_extents(len(c.obstacles),
+                                                                c.flow_direction))
     return {name: {**sim.progress.obstacle_peaks[name], **masses[k]}
             for k, name in enumerate(c.obstacles)}
 

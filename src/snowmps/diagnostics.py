@@ -104,7 +104,7 @@ def plane_front(state: ParticleState, direction, across, width: float, origin: f
 
 
 def obstacle_retention(state: ParticleState, n_obstacles: int, direction, particle_mass: float,
-                       toe: float = -np.inf) -> list[dict]:
+                       toe: float = -np.inf, extents=None) -> list[dict]:
     """Snow retained upstream of each tagged obstacle and snow that passed it (kg).
 
     Along ``direction`` (the case's flow direction) an obstacle spans [s_face, s_back], the
@@ -112,18 +112,24 @@ def obstacle_retention(state: ParticleState, n_obstacles: int, direction, partic
     between the foot of the slope ``toe`` (the start of the runout, where obstacles stand)
     and the upstream face; snow still on the slope has not reached the structure and does not
     count. *Passed* is the avalanche's snow beyond the downstream face s_back
-    (docs/results.md). The masses are per metre of width in 2D.
+    (docs/results.md). The masses are per metre of width in 2D. ``extents``: (s_face, s_back)
+    per obstacle where the obstacles are surfaces (walls/geometry.WallGeometry.extent); None:
+    from the tagged particles.
     """
     d = np.asarray(direction, float)
     snow = avalanche_snow(state)
     s_snow = state.position[snow] @ d
     out = []
     for k in range(n_obstacles):
-        s_obs = state.position[state.tag == k] @ d
-        if not len(s_obs):
+        if extents is not None:  # surface walls: the obstacle's bodies
+            face, back = extents[k]
+        else:
+            s_obs = state.position[state.tag == k] @ d
+            face, back = (float(s_obs.min()), float(s_obs.max())) if len(s_obs) else (np.nan,
+                                                                                      np.nan)
+        if not np.isfinite(face):
             out.append(dict(face_m=np.nan, retained_mass_kg=0.0, passed_mass_kg=0.0))
             continue
-        face, back = float(s_obs.min()), float(s_obs.max())
         retained = int(((s_snow >= toe) & (s_snow < face)).sum())
         passed = int((s_snow > back).sum())
         out.append(dict(face_m=face, retained_mass_kg=retained * particle_mass,

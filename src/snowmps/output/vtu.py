@@ -55,3 +55,23 @@ class SnapshotSeries:
         write_text(self.folder / "particles.pvd",
                    '<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1">\n'
                    f"  <Collection>\n{rows}\n  </Collection>\n</VTKFile>\n")
+
+
+def write_surface(path: Path, triangles: np.ndarray, tags: np.ndarray) -> None:
+    """Triangles (n, 3, 3) as a VTK PolyData file (.vtp, ASCII) with each triangle's obstacle
+    tag (-1: terrain or container): the walls of a run, drawn beside its particles."""
+    n = len(triangles)
+    points = triangles.reshape(-1, 3)
+    fmt = lambda a: " ".join(f"{v:.9g}" for v in np.ravel(a))  # noqa: E731
+    text = ('<?xml version="1.0"?>\n<VTKFile type="PolyData" version="0.1">\n<PolyData>\n'
+            f'<Piece NumberOfPoints="{3 * n}" NumberOfPolys="{n}">\n'
+            '<Points><DataArray type="Float64" NumberOfComponents="3" format="ascii">'
+            f"{fmt(points)}</DataArray></Points>\n"
+            '<Polys><DataArray type="Int64" Name="connectivity" format="ascii">'
+            f"{fmt(np.arange(3 * n))}</DataArray>\n"
+            '<DataArray type="Int64" Name="offsets" format="ascii">'
+            f"{fmt(3 * np.arange(1, n + 1))}</DataArray></Polys>\n"
+            '<CellData Scalars="tag"><DataArray type="Int32" Name="tag" format="ascii">'
+            f"{fmt(tags)}</DataArray></CellData>\n"
+            "</Piece>\n</PolyData>\n</VTKFile>\n")
+    write_text(path, text)

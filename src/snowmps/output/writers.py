@@ -10,6 +10,8 @@ Forces             ``obstacle_forces.csv``                 every step (named obs
 Snapshots          ``particles_NNNNN.vtu``, ``.pvd``       every ``output_interval`` of
                                                            simulated time, and the end state
 Rasters            ``rasters/`` peak values and deposit    at the end
+WallSurface        ``walls.vtp``: the walls as triangles   once, at the start (walls given
+                                                           as geometry, Case.walls)
 FinalState         ``final_state.npz``                     at the end
 Checkpoints        ``checkpoints/checkpoint_*.pkl``        every ``checkpoint_interval`` of
                                                            simulated time, every
@@ -145,6 +147,32 @@ class Rasters(Writer):
             sim.rasters = sim.progress.peaks.write(self.folder, sim.case.name, sim.state)
 
 
+class WallSurface(Writer):
+    """``walls.vtp``: the case's walls (Case.walls) as triangles with each one's obstacle tag,
+    written once beside particles.pvd (open both in ParaView); unbounded walls are cut to the
+    domain, and the sky to the snow's height plus the domain's margin."""
+
+    name = "walls"
+    schedule = AtEnd()
+
+    def __init__(self, folder: Path):
+        self.path = Path(folder) / "walls.vtp"
+
+    def start(self, sim) -> None:
+        from ..walls.geometry import triangles
+        from .vtu import write_surface
+
+        geometry, m = sim.case.walls, sim.model
+        lo, hi = (np.array(b, float) for b in geometry.domain)
+        p = sim.state.position
+        span = max(float(np.ptp(p, axis=0).max()), m.spacing)
+        lo = np.where(np.isfinite(lo), lo, p.min(axis=0) - span)
+        hi = np.where(np.isfinite(hi), hi, p.max(axis=0) + span)
+        if m.dim == 2:
+            lo[1], hi[1] = -0.5 * m.spacing, 0.5 * m.spacing
+        write_surface(self.path, *triangles(geometry, lo, hi))
+
+
 class FinalState(Writer):
     """``final_state.npz``: the particle arrays at the end, sorted by particle id."""
 
@@ -215,6 +243,8 @@ def default_writers(sim) -> list:
         logs.append(forces)
     if s.write_snapshots:
         writers.append(Snapshots(out, s.output_interval, logs))
+    if sim.case.walls is not None and sim.case.walls.domain is not None:
+        writers.append(WallSurface(out))
     writers += [Rasters(out), FinalState(out),
                 Checkpoints(out, s.checkpoint_interval, s.checkpoint_wall_interval,
                              s.keep_checkpoints, logs)]

@@ -19,12 +19,12 @@ from ..params import declarations, scenario_key
 from ..physics.erosion import ErosionDeposition
 from ..physics.rheology import Rheology
 from ..settings import numerics_options
-from ..walls import prepare_state
+from ..walls import geometry as wall_geometry, prepare_state
 from ..state import Kind, ParticleState
-from .chute import _across, chute_profile, chute_walls
+from .chute import _across, chute_geometry, chute_profile, chute_walls
 from .errors import ScenarioError
 from .ground import ChuteGround, DemGround
-from .obstacles import BUILDERS, PLACED_ON_CHUTE, check_apart, overlaps, place
+from .obstacles import BUILDERS, PLACED_ON_CHUTE, chute_bodies, check_apart, overlaps, place
 from .paths import resolve_path
 from .terrain import check_crs
 from .resources import BYTES_PER_PARTICLE, available_memory, check_memory, read_terrain_dem
@@ -107,8 +107,11 @@ def build_case(sc: Scenario, base_dir: Path | None = None) -> Case:
                             f"spacing ({l0} m)")
     xs, zs = chute_profile(t.slope_deg, t.slope_length_m, t.runout_length_m,
                            t.side_wall_height_m)
-    walls, wall_kind, wall_depth = chute_walls(xs, zs, width, l0, dim, layers, inner,
-                                               t.side_wall_height_m)
+    if model.walls.wall_model == "surface":  # the walls are geometry (chute_geometry)
+        walls, wall_kind, wall_depth = np.zeros((0, 3)), np.zeros(0, np.int8), np.zeros(0)
+    else:
+        walls, wall_kind, wall_depth = chute_walls(xs, zs, width, l0, dim, layers, inner,
+                                                   t.side_wall_height_m)
     x1, x_end = xs[2], xs[-1]
 
     parts = []  # (positions, kinds, depths, tags)
@@ -134,6 +137,13 @@ def build_case(sc: Scenario, base_dir: Path | None = None) -> Case:
         names.append(o.name)
     check_apart([p[0] for p in parts], names, l0)
     obstacle_pts = np.vstack([p[0] for p in parts]) if parts else np.zeros((0, 3))
+    geometry = chute_geometry(xs, zs, width, dim, model.re_laplacian)
+    if model.walls.wall_model == "surface":
+        for k, o in enumerate(sc.obstacles):
+            geometry.bodies += chute_bodies(o, k, width, dim)
+        geometry.thinnest = min([b.thickness_m for b in sc.obstacles if b.type == "board"]
+                                + [b.diameter_m for b in sc.obstacles if b.type == "stakes"]
+                                + [np.inf])
 
     cover = np.zeros((0, 3))
     lift = 0.0
@@ -178,6 +188,7 @@ def build_case(sc: Scenario, base_dir: Path | None = None) -> Case:
                 front_percentile=sc.output.front_percentile,
                 flow_direction=np.array([1.0, 0.0, 0.0]), front_origin=0.0,
                 raster=Raster(grid, cos), obstacles=tuple(names), runout_start_x=float(x1),
+                walls=geometry,
                 parameters=dict(scenario=resolved(sc, base_dir), wall_layers=layers,
                                 runout_start_x_m=float(x1), chute_end_x_m=float(x_end)))
 
@@ -221,6 +232,7 @@ def _build_tank_case(sc: Scenario) -> Case:
                 state=prepare_state(state, model),
                 end_time=sc.end_time_s, output_interval=sc.output.interval_s,
                 front_percentile=sc.output.front_percentile,
+                walls=wall_geometry.tank([0, 0, 0], size, dim, margin=model.re_laplacian),
                 parameters=dict(scenario=resolved(sc, None), wall_layers=layers,
                                 tank_m=size))
 
@@ -240,7 +252,16 @@ def _build_dem_case(sc: Scenario, base_dir: Path | None, dem) -> Case:
             raise ScenarioError(f"terrain.extent_m {t.extent_m} is not inside the DEM "
                                 f"[{bx0:g}, {bx1:g}] x [{by0:g}, {by1:g}] m")
         surface = tr.Surface(dem)
-        walls, wall_kind, wall_depth = tr.terrain_walls(surface, t.extent_m, l0, layers, inner)
+        surfaces = model.walls.wall_model == "surface"
+        if surfaces:  # the terrain as a height field: no wall particles at all
+            walls, wall_kind, wall_depth = np.zeros((0, 3)), np.zeros(0, np.int8), np.zeros(0)
+            for k, o in enumerate(sc.obstacles):
+                raise ScenarioError(f"obstacles.{k} ({o.name}): {o.type} obstacles on DEM "
+                                    "terrain are not yet surfaces; use [numerics] walls = "
+                                    "\"particles\"")
+        else:
+            walls, wall_kind, wall_depth = tr.terrain_walls(surface, t.extent_m, l0, layers,
+                                                            inner)
         ground = DemGround(surface, t.extent_m, l0, layers, dem.crs)
         placed = [place(o, k, ground, l0, inner, layers, base_dir)
                   for k, o in enumerate(sc.obstacles)]
@@ -325,10 +346,28 @@ def _build_dem_case(sc: Scenario, base_dir: Path | None, dem) -> Case:
                 end_time=sc.end_time_s, output_interval=sc.output.interval_s,
                 front_percentile=sc.output.front_percentile,
                 flow_direction=down, front_origin=float(c @ down), raster=Raster(grid, cos),
+                walls=_terrain_geometry(dem, t.extent_m, model.re_laplacian),
                 obstacles=tuple(o.name for o in sc.obstacles),
                 parameters=dict(scenario=resolved(sc, base_dir),
                                 wall_layers=layers, dem=str(t.path),
                                 dem_cellsize_m=dem.cellsize))
+
+
+def _terrain_geometry(dem, extent, margin):
+    """The DEM under the extent (and a margin of cells) as a height-field body; the domain is
+    the extent over the terrain's heights there."""
+    xmin, xmax, ymin, ymax = extent
+    cs = dem.cellsize
+    pad = margin + 2 * cs
+    ix = np.flatnonzero((dem.x >= xmin - pad) & (dem.x <= xmax + pad))
+    iy = np.flatnonzero((dem.y >= ymin - pad) & (dem.y <= ymax + pad))
+    z = dem.z[iy[0]:iy[-1] + 1, ix[0]:ix[-1] + 1]
+    inner = z[np.isfinite(z)]
+    z = np.where(np.isfinite(z), z, inner.max() if inner.size else 0.0)  # outside the reach
+    body = wall_geometry.height_field(dem.x[ix[0]], dem.y[iy[0]], cs, z)
+    lo = np.array([xmin - margin, ymin - margin, float(inner.min()) - margin])
+    hi = np.array([xmax + margin, ymax + margin, np.inf])
+    return wall_geometry.WallGeometry([body], (lo, hi))
 
 
 def _in_cover_polygons(c, base_dir, x, y, dem=None) -> np.ndarray:

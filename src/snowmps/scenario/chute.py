@@ -62,3 +62,12 @@ def chute_walls(xs, zs, width, spacing, dim, layers, inner, wall_height):
                 kinds.append(np.where(np.maximum(dy, below) < inner * spacing, Kind.INNER_WALL,
                                       Kind.DUMMY_WALL).astype(np.int8))
     return np.vstack(pos), np.concatenate(kinds), np.concatenate(depths)
+
+
+def chute_geometry(xs, zs, width, dim, margin):
+    """The chute's walls as surfaces (walls/geometry.profile): the bed profile's segments and,
+    in 3D, the side walls as half-spaces (they reach above the side-wall height: snow that
+    would fly over the particle walls' top stays in)."""
+    from ..walls.geometry import profile
+
+    return profile(xs, zs, dim, width, margin)

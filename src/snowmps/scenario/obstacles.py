@@ -90,6 +90,53 @@ def box(o, width, spacing, dim, inner):
 
 BUILDERS = {"stakes": stakes, "board": board, "box": box}
 
+BASE = -1.0  # m: a body on the chute reaches this deep into the bed (into the solid)
+
+
+def stake_centres(o, width, dim):
+    """y of each stake across the chute (the row centred in [0, width)); [0] in 2D."""
+    pitch = o.diameter_m + o.gap_m
+    n = int(np.floor((width - o.diameter_m) / pitch)) + 1
+    return np.array([0.0]) if dim == 2 else 0.5 * width + (np.arange(n) - 0.5 * (n - 1)) * pitch
+
+
+def chute_bodies(o, k, width, dim) -> list:
+    """Obstacle ``k`` on the chute's runout as surface-wall bodies (walls/geometry.py) at its
+    true size, tagged ``k``: stakes as cylinders of their diameter (in 2D a wall across the
+    strip, the stake's section), a board as boxes around its notches, a box as itself."""
+    from ..walls import geometry as g
+
+    if o.type == "stakes":
+        r = 0.5 * o.diameter_m
+        if dim == 2:
+            return [g.box([o.position_x_m - r, -1.0, BASE], [o.position_x_m + r, 1.0, o.height_m],
+                          tag=k, name=o.name)]
+        return [g.cylinder(o.position_x_m, c, r, BASE, o.height_m, tag=k, name=o.name)
+                for c in stake_centres(o, width, dim)]
+    if o.type == "board":
+        x0, x1 = o.position_x_m, o.position_x_m + o.thickness_m
+        y0, y1 = (-1.0, 1.0) if dim == 2 else (0.0, width)
+        if not (o.notch_width_m > 0 and o.notch_depth_m > 0 and dim == 3):
+            return [g.box([x0, y0, BASE], [x1, y1, o.height_m], tag=k, name=o.name)]
+        cut = o.height_m - o.notch_depth_m
+        n = int(np.floor(width / o.notch_spacing_m))
+        centres = 0.5 * width + (np.arange(n) - 0.5 * (n - 1)) * o.notch_spacing_m
+        edges = [y0] + [e for c in centres for e in (c - 0.5 * o.notch_width_m,
+                                                      c + 0.5 * o.notch_width_m)] + [y1]
+        bodies = [g.box([x0, y0, BASE], [x1, y1, cut], tag=k, name=o.name)]
+        for a, b in zip(edges[::2], edges[1::2]):
+            if b > a:
+                bodies.append(g.box([x0, max(a, y0), cut], [x1, min(b, y1), o.height_m], tag=k,
+                                    name=o.name))
+        return bodies
+    if o.type == "box":
+        lo, hi = list(o.lo_m), list(o.hi_m)
+        if dim == 2:
+            lo[1], hi[1] = -1.0, 1.0
+        return [g.box(lo, hi, tag=k, name=o.name)]
+    raise ScenarioError(f"obstacles.{k} ({o.name}): {o.type} obstacles are not yet surfaces; "
+                        "use [numerics] walls = \"particles\"")
+
 
 class BoxOnGround:
     """A box on DEM terrain: x, y are map coordinates, z heights above the highest terrain

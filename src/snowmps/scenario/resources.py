@@ -199,6 +199,8 @@ def estimate_particles(sc: Scenario, base_dir: Path | None = None, dem=None) -> 
                  for k, o in enumerate(sc.obstacles)) / l0 ** dim
     if sc.numerics.wall_refinement == 2:  # guards: 2^(d-1) - 1 more per face particle
         walls *= 1.0 + (2 ** (dim - 1) - 1) / layers
+    if sc.numerics.walls == "surface":  # walls and obstacles are geometry, not particles
+        walls = solids = 0
     counts = dict(snow=int(snow), cover=int(cover), walls=int(walls), obstacles=int(solids))
     counts["total"] = sum(counts.values())
     return counts

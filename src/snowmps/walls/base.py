@@ -28,6 +28,8 @@ are made:
     what the walls add to Eq. 23's support and bed direction (None: nothing);
 ``domain()``
     the box the snow must stay in (None: the walls' particles give it);
+``obstacle_extents(n, direction)``
+    where each named obstacle begins and ends along the flow (None: its particles say);
 ``invalidate()``
     forget what was kept between steps (the particles were reordered or removed);
 ``prepare_state(state, model)`` (a class method)
@@ -76,6 +78,10 @@ class WallModel:
         return None
 
     def domain(self):
+        return None
+
+    def obstacle_extents(self, n_obstacles: int, direction):
+        """(s_face, s_back) along ``direction`` of each obstacle, None: from its particles."""
         return None
 
     def invalidate(self) -> None:

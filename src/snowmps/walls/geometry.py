@@ -45,6 +45,7 @@ class Body:
     grid: tuple | None = None  # (origin (3,), spacing, values (nx, ny, nz)) or a DEM's
     tag: int = -1
     name: str = ""
+    bounds: tuple | None = None  # (lo (3,), hi (3,)) of a finite body; None: unbounded
 
 
 def half_space(point, normal, tag: int = -1, name: str = "") -> Body:
@@ -63,7 +64,22 @@ def polytope(planes, tag: int = -1, name: str = "") -> Body:
     p = np.array(planes, float)
     norm = np.linalg.norm(p[:, :3], axis=1)
     p /= norm[:, None]
-    return Body(POLYTOPE, np.zeros(PARAMS), planes=p, tag=tag, name=name)
+    return Body(POLYTOPE, np.zeros(PARAMS), planes=p, tag=tag, name=name,
+                bounds=_polytope_bounds(p))
+
+
+def _polytope_bounds(planes):
+    """The box around a bounded convex polytope (by linear programming on each axis)."""
+    from scipy.optimize import linprog
+
+    lo, hi = np.empty(3), np.empty(3)
+    for k in range(3):
+        c = np.zeros(3)
+        c[k] = 1.0
+        for sign, out in ((1.0, lo), (-1.0, hi)):
+            res = linprog(sign * c, A_ub=planes[:, :3], b_ub=planes[:, 3], bounds=[(None, None)] * 3)
+            out[k] = sign * res.fun if res.status == 0 else -sign * np.inf
+    return lo, hi
 
 
 def box(lo, hi, tag: int = -1, name: str = "", axes=None, centre=None) -> Body:
@@ -85,7 +101,9 @@ def cylinder(cx: float, cy: float, radius: float, z0: float, z1: float, tag: int
     """A vertical capped cylinder (a stake)."""
     params = np.zeros(PARAMS)
     params[:5] = cx, cy, radius, z0, z1
-    return Body(CYLINDER, params, tag=tag, name=name)
+    return Body(CYLINDER, params, tag=tag, name=name,
+                bounds=(np.array([cx - radius, cy - radius, z0]),
+                        np.array([cx + radius, cy + radius, z1])))
 
 
 def height_field(x0: float, y0: float, cellsize: float, z: np.ndarray, tag: int = -1,
@@ -120,6 +138,22 @@ class WallGeometry:
     bodies: list = field(default_factory=list)
     domain: tuple | None = None
     thinnest: float = np.inf  # m: the smallest thickness of any body (the leak test's step)
+
+    def extent(self, tag: int, direction) -> tuple[float, float]:
+        """(first, last) coordinate along ``direction`` of the bodies tagged ``tag`` (their
+        bounding boxes' corners); (nan, nan) when there are none."""
+        d = np.asarray(direction, float)
+        values = []
+        for b in self.bodies:
+            if b.tag == tag and b.bounds is not None:
+                lo, hi = b.bounds
+                corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
+                                    for z in (lo[2], hi[2])])
+                values.append(corners @ d)
+        if not values:
+            return np.nan, np.nan
+        v = np.concatenate(values)
+        return float(v.min()), float(v.max())
 
     def arrays(self):
         """(kinds, params, plane_ptr, planes, grid_ptr, grid_shape, grid_data, tags): every
@@ -304,3 +338,106 @@ def tank_turned(width: float, depth: float, top: float, axes, dim: int,
                    half_space(depth * a[1], -a[1], name="wall y+")]
     corners = np.array([[u, v, w] for u in (0, width) for v in (0, depth) for w in (0, top)]) @ a
     return WallGeometry(bodies, (corners.min(axis=0) - margin, corners.max(axis=0) + margin))
+
+
+# -- the walls as triangles (for drawing: output/vtu.write_surface) -----------------------
+
+def _box_corners(lo, hi):
+    return np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
+                     for z in (lo[2], hi[2])])
+
+
+_BOX_EDGES = [(0, 1), (2, 3), (4, 5), (6, 7), (0, 2), (1, 3), (4, 6), (5, 7), (0, 4), (1, 5),
+              (2, 6), (3, 7)]
+
+
+def _fan(points, normal):
+    """Triangles of the convex polygon through ``points`` (in any order), facing ``normal``."""
+    if len(points) < 3:
+        return np.zeros((0, 3, 3))
+    c = points.mean(axis=0)
+    n = normal / np.linalg.norm(normal)
+    a = points[0] - c
+    a = a - (a @ n) * n
+    a /= max(np.linalg.norm(a), 1e-300)
+    b = np.cross(n, a)
+    order = np.argsort(np.arctan2((points - c) @ b, (points - c) @ a))
+    p = points[order]
+    return np.array([[c, p[k], p[(k + 1) % len(p)]] for k in range(len(p))])
+
+
+def _plane_in_box(point, normal, lo, hi):
+    """The polygon where a plane cuts the box [lo, hi]."""
+    corners = _box_corners(lo, hi)
+    d = (corners - point) @ normal
+    pts = []
+    for a, b in _BOX_EDGES:
+        if (d[a] < 0) != (d[b] < 0):
+            t = d[a] / (d[a] - d[b])
+            pts.append(corners[a] + t * (corners[b] - corners[a]))
+    return np.array(pts).reshape(-1, 3)
+
+
+def _polytope_faces(planes, lo, hi):
+    """Triangles of each face of a convex polytope, clipped to the box [lo, hi]."""
+    box = [[1, 0, 0, hi[0]], [-1, 0, 0, -lo[0]], [0, 1, 0, hi[1]], [0, -1, 0, -lo[1]],
+           [0, 0, 1, hi[2]], [0, 0, -1, -lo[2]]]
+    allp = np.vstack([planes, box])
+    out = []
+    for j in range(len(planes)):
+        verts = []
+        for k in range(len(allp)):
+            for m in range(k + 1, len(allp)):
+                if j in (k, m):
+                    continue
+                a = allp[[j, k, m], :3]
+                if abs(np.linalg.det(a)) < 1e-12:
+                    continue
+                x = np.linalg.solve(a, allp[[j, k, m], 3])
+                if (allp[:, :3] @ x - allp[:, 3] <= 1e-9).all():
+                    verts.append(x)
+        if len(verts) >= 3:
+            out.append(_fan(np.unique(np.round(verts, 12), axis=0), planes[j, :3]))
+    return np.vstack(out) if out else np.zeros((0, 3, 3))
+
+
+def triangles(geometry: WallGeometry, lo, hi, segments: int = 24):
+    """(triangles (n, 3, 3), tag per triangle) of every body, clipped to the box [lo, hi]."""
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    tris, tags = [], []
+    for b in geometry.bodies:
+        p = b.params
+        if b.kind == HALF_SPACE:
+            t = _fan(_plane_in_box(p[:3], p[3:6], lo, hi), p[3:6])
+        elif b.kind == POLYTOPE:
+            t = _polytope_faces(b.planes, lo, hi)
+        elif b.kind == CYLINDER:
+            cx, cy, r, z0, z1 = p[:5]
+            z0 = max(z0, lo[2])
+            a = np.linspace(0, 2 * np.pi, segments + 1)
+            ring = np.column_stack([cx + r * np.cos(a), cy + r * np.sin(a)])
+            t = []
+            for k in range(segments):
+                q0, q1 = ring[k], ring[k + 1]
+                v = [[*q0, z0], [*q1, z0], [*q1, z1], [*q0, z1]]
+                t += [[v[0], v[1], v[2]], [v[0], v[2], v[3]]]
+                t.append([[cx, cy, z1], [*q0, z1], [*q1, z1]])
+            t = np.array(t)
+        elif b.kind == HEIGHT_FIELD:
+            z, _, _ = b.grid
+            x = p[0] + np.arange(z.shape[1]) * p[2]
+            y = p[1] + np.arange(z.shape[0]) * p[2]
+            ix = np.flatnonzero((x >= lo[0] - p[2]) & (x <= hi[0] + p[2]))
+            iy = np.flatnonzero((y >= lo[1] - p[2]) & (y <= hi[1] + p[2]))
+            t = []
+            for j in iy[:-1]:
+                for i in ix[:-1]:
+                    v = [[x[i], y[j], z[j, i]], [x[i + 1], y[j], z[j, i + 1]],
+                         [x[i + 1], y[j + 1], z[j + 1, i + 1]], [x[i], y[j + 1], z[j + 1, i]]]
+                    t += [[v[0], v[1], v[2]], [v[0], v[2], v[3]]]
+            t = np.array(t).reshape(-1, 3, 3)
+        else:
+            t = np.zeros((0, 3, 3))
+        tris.append(np.asarray(t, float).reshape(-1, 3, 3))
+        tags.append(np.full(len(tris[-1]), b.tag, np.int32))
+    return np.vstack(tris), np.concatenate(tags)

@@ -150,6 +150,9 @@ class SurfaceWalls(WallModel):
     def domain(self):
         return self.geometry.domain
 
+    def obstacle_extents(self, n_obstacles, direction):
+        return [self.geometry.extent(k, direction) for k in range(n_obstacles)]
+
 
 @nb.njit(parallel=True, cache=True)
 def keep_out(before, after, velocity, moving, kinds, params, plane_ptr, planes, grid_ptr,
