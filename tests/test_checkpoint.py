@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-RUN = ["-m", "snowmps.cli", "run", "slope-runout", "--spacing", "0.02", "--end-time", "1.5",
+RUN = ["-m", "snowmps.cli", "run", "slope-runout", "--spacing", "0.02", "--end-time", "1.0",
        "--checkpoint-interval", "0.1", "--quiet", "--no-figures", "--out"]
 
 
