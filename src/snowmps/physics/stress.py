@@ -148,12 +148,25 @@ def velocity_gradient(gradients, known, velocity):
     return out
 
 
+@nb.njit(cache=True)
 def _transpose(ptr, idx, val, m):
-    """CSR transpose of a matrix with several value columns sharing one pattern."""
-    order = sp.csr_matrix((np.arange(1, len(idx) + 1, dtype=np.float64), idx, ptr),
-                          shape=(m, m)).T.tocsr()
-    perm = order.data.astype(np.int64) - 1
-    return order.indptr, order.indices, np.ascontiguousarray(val[perm])
+    """CSR transpose of a matrix with several value columns sharing one pattern (a counting
+    sort by column; within a row of the transpose the entries keep the original row order)."""
+    counts = np.zeros(m + 1, dtype=np.int64)
+    for q in range(idx.shape[0]):
+        counts[idx[q] + 1] += 1
+    t_ptr = np.cumsum(counts)
+    fill = t_ptr[:-1].copy()
+    t_idx = np.empty(idx.shape[0], dtype=np.int32)
+    t_val = np.empty_like(val)
+    for k in range(m):
+        for q in range(ptr[k], ptr[k + 1]):
+            j = idx[q]
+            slot = fill[j]
+            fill[j] += 1
+            t_idx[slot] = k
+            t_val[slot] = val[q]
+    return t_ptr, t_idx, t_val
 
 
 def _blocks(m):
@@ -258,7 +271,7 @@ def stress_operator(gradients, known, eta_yield, velocity, *, rho, eta_yield_now
                for g in gradients[1:]):
         raise ValueError("stress_operator needs gradient matrices with one sparsity pattern "
                          "(as gradient_matrices builds them)")
-    val = np.column_stack([g.data for g in gradients])
+    val = np.ascontiguousarray(np.column_stack([g.data for g in gradients]))
     t_ptr, t_idx, t_val = _transpose(ptr, idx, val, m)
     k = _weighted_gram(t_ptr, t_idx, t_val, ptr, idx, val, w, m)
     # G_b^T (w known_b), (G_b^T 1) and the lagged correction
