@@ -38,7 +38,8 @@ def _bed_with_particle(slope_deg, particle_kind, speed, mobilised=True, neighbou
     pressure = np.full(len(pos), 50.0)
     mob = np.full(len(pos), mobilised)
     return transitions(pos, vel, kind, pressure, mob, ip, ix, down, 2.1 * L0, 1.5 * L0,
-                       np.cos(np.radians(60.0)), 0.0, TAN_PHI, 0.5, 0.1, 9.81, None), len(bed)
+                       np.cos(np.radians(60.0)), 0.0, TAN_PHI, 0.5, 0.1, 9.81, None, None,
+                       None), len(bed)
 
 
 @pytest.mark.parametrize("slope, speed, mobilised, expected", [

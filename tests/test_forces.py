@@ -23,7 +23,8 @@ def test_hydrostatic_force_on_a_side_wall():
             nb = sim.work.neighbors
             f, peak = obstacle_forces(st.position, st.pressure, st.kind == Kind.MOVING, st.tag,
                                       nb.indptr, nb.indices, 1, m.re_density,
-                                      m.lattice_density.n0, 2, m.particle_volume, None)
+                                      m.lattice_density.n0, 2, m.particle_volume, None,
+                                      None)
             samples.append((f[0].copy(), peak[0]))
 
     Simulation(case, None, progress=False, callbacks=[record]).run()

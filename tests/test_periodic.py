@@ -39,11 +39,11 @@ def test_wrap_positions_in_place_and_only_rows():
     wrap_positions(pos, lo, length, rows)
     np.testing.assert_allclose(pos[:3], [[-0.4, 3.0, 0.2], [1.4, -7.0, 0.9], [0.2, 0.0, 0.3]])
     assert pos[3].tolist() == [-2.6, 0.0, 5.0]  # not a row: untouched
-    wrap_positions(pos, lo, length)
+    wrap_positions(pos, lo, length, np.ones(len(pos), bool))
     assert lo[0] <= pos[3, 0] < lo[0] + length[0] and 0.0 <= pos[3, 2] < 1.0
     # a hair below lo must not land on lo + L (the half-open interval)
     tiny = np.array([[-1e-18, 0.0, 0.0]])
-    wrap_positions(tiny, np.zeros(3), np.array([1.0, 0.0, 0.0]))
+    wrap_positions(tiny, np.zeros(3), np.array([1.0, 0.0, 0.0]), np.ones(1, bool))
     assert 0.0 <= tiny[0, 0] < 1.0
 
 
@@ -76,11 +76,11 @@ def test_open_period_forms_agree(rng):
     everyone = np.ones(len(pos), bool)
     c = lattice_constants(l0, 3.1 * l0, 2)
     args = (pos, vel, ip, ix, everyone, everyone, 3.1 * l0, c.n0, c.lam, 2)
-    ref = laplacian(*args)
-    assert np.array_equal(laplacian(*args, None), ref)
-    assert np.array_equal(laplacian(*args, np.zeros(3)), ref)
-    nd = number_density(pos, ip, ix, everyone, everyone, 2.1 * l0)[0]
-    assert np.array_equal(number_density(pos, ip, ix, everyone, everyone, 2.1 * l0, None)[0], nd)
+    ref = laplacian(*args, None, None)
+    assert np.array_equal(laplacian(*args, np.zeros(3), None), ref)
+    nd = number_density(pos, ip, ix, everyone, everyone, 2.1 * l0, None, None)[0]
+    assert np.array_equal(
+        number_density(pos, ip, ix, everyone, everyone, 2.1 * l0, np.zeros(3), None)[0], nd)
     assert np.array_equal(gradient(pos, phi, ip, ix, everyone, everyone, 2.1 * l0, 1.0, 2),
                           gradient(pos, phi, ip, ix, everyone, everyone, 2.1 * l0, 1.0, 2,
                                    np.zeros(3)))
@@ -91,7 +91,7 @@ def _disordered(rng, l0=0.1, nx=16, nz=8):
     pos = lattice_block([0, 0, 0], [nx * l0, 0, nz * l0], l0, 2)
     pos += rng.normal(scale=0.15 * l0, size=pos.shape) * [1, 0, 1]
     period = np.array([nx * l0, 0.0, 0.0])
-    wrap_positions(pos, np.zeros(3), period)
+    wrap_positions(pos, np.zeros(3), period, np.ones(len(pos), bool))
     kind = np.where(pos[:, 2] < 2 * l0, Kind.INNER_WALL, Kind.MOVING).astype(np.int8)
     return pos, kind, period, l0
 
@@ -106,11 +106,11 @@ def _all_kernels(pos, kind, vel, phi, period, l0):
     everyone = np.ones(n, bool)
     ip, ix = build_neighbor_csr(pos, re_lap + 0.3 * l0, period=period)
     out = {}
-    out["nd"], out["count"] = number_density(pos, ip, ix, everyone, everyone, re, period)
+    out["nd"], out["count"] = number_density(pos, ip, ix, everyone, everyone, re, period, None)
     out["grad"] = gradient(pos, phi, ip, ix, everyone, everyone, re, ld.n0, 2, period)
     out["lap"] = laplacian(pos, vel, ip, ix, everyone, everyone, re_lap, ll.n0, ll.lam, 2,
-                           period)
-    out["div"] = divergence(pos, vel, ip, ix, everyone, everyone, re, ld.n0, 2, period)
+                           period, None)
+    out["div"] = divergence(pos, vel, ip, ix, everyone, everyone, re, ld.n0, 2, period, None)
     eta = np.where(moving, 10.0 + pos[:, 2], 0.0)  # variable viscosity, Pa s
     depth = np.where(moving, 0.0, 2 * l0 - pos[:, 2])  # mirrored no-slip below z = 2 l0
     gap = wall_gap(pos, ip, ix, moving, depth, period)
@@ -121,8 +121,9 @@ def _all_kernels(pos, kind, vel, phi, period, l0):
                    switching_shear_rate=3.0).law_parameters(0.5)
     out["u_star"] = predict_velocity(pos, vel, ip, ix, moving, eta, 1000.0,
                                      np.array([0, 0, -9.81]), 1e-3, re_lap, ll.n0, ll.lam, 2,
-                                     True, gdot, p_mid, law, depth, gap, 3.0, period)
-    out["gdot"] = shear_rate(pos, vel, ip, ix, moving, re, ld.n0, 2, depth, gap, 3.0, period)
+                                     True, gdot, p_mid, law, depth, gap, 3.0, period, None)
+    out["gdot"] = shear_rate(pos, vel, ip, ix, moving, re, ld.n0, 2, depth, gap, 3.0, period,
+                             None, None)
     a, rhs, rows = assemble_viscous(pos, vel, ip, ix, moving, eta, rho=1000.0,
                                     gravity=np.zeros(3), dt=1e-3, re_lap=re_lap, n0_lap=ll.n0,
                                     lam=ll.lam, dim=2, pair_mean="midpoint", shear_rate=gdot,
@@ -164,7 +165,7 @@ def test_every_pair_kernel_is_invariant_under_a_periodic_shift(rng):
     assert ref["hits"] > 0 and abs(ref["ds"]).max() > 0
     for shift in (0.37, 0.8, 1.55):
         moved = pos + [shift, 0, 0]
-        wrap_positions(moved, np.zeros(3), period)
+        wrap_positions(moved, np.zeros(3), period, np.ones(len(moved), bool))
         got = _all_kernels(moved, kind, vel, phi, period, l0)
         for key, value in ref.items():
             np.testing.assert_allclose(got[key], value, rtol=1e-9, atol=1e-9, err_msg=key)

@@ -49,7 +49,7 @@ def test_gradient_matrices_reproduce_the_measured_shear_rate():
     tensor = velocity_gradient(g, known, vel[rows])
     assert np.allclose(tensor, np.moveaxis(grad, 2, 0), rtol=1e-14, atol=1e-14)
     theirs = shear_rate(pos, vel, nb.indptr, nb.indices, moving, re, n0, 2, depth, gap, 6.0,
-                        None)[rows]
+                        None, None, None)[rows]
     assert np.allclose(mine, theirs, rtol=1e-12, atol=1e-12)
 
 

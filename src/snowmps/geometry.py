@@ -241,7 +241,7 @@ def refine_wall_face(state, spacing: float, dim: int, period_lo=None, period_len
 
     def shift(p):  # into [0, L) on periodic axes, as cKDTree's box wants; open axes as they are
         q = np.ascontiguousarray(p - np.where(periodic, lo, 0.0))
-        wrap_positions(q, np.zeros(3), length)
+        wrap_positions(q, np.zeros(3), length, np.ones(len(q), dtype=np.bool_))
         return q
 
     def tree(p):  # boxsize 0: that axis does not wrap
@@ -255,7 +255,8 @@ def refine_wall_face(state, spacing: float, dim: int, period_lo=None, period_len
     use = (r > 0.75 * l0) & (r < (1.5 if dim == 3 else 1.2) * l0)
     pairs, d = pairs[use], d[use]
     cand = fp[pairs[:, 0]] + 0.5 * d
-    wrap_positions(cand, lo, length)  # (np.mod can give lo + L for a hair below lo)
+    # (np.mod can give lo + L for a hair below lo)
+    wrap_positions(cand, lo, length, np.ones(len(cand), dtype=np.bool_))
     on_face = np.isfinite(tree(pts[deeper]).query(shift(cand),
                                                   distance_upper_bound=1.3 * l0)[0])
     free = ~np.isfinite(tree(pts).query(shift(cand), distance_upper_bound=0.25 * l0)[0])

@@ -6,7 +6,7 @@ Positions are (N, 3); ``dim`` is the d of Eqs. 4-5 (2 or 3).
 
 Periodic boundaries: every pair kernel takes ``period`` as its last argument, a float64 array
 of shape (3,) with the box length per axis in metres (0.0 = that axis is not periodic), or
-``None`` (the default) when no axis is. Pair vectors r_j - r_i come from :func:`displacement`,
+``None`` when no axis is. Pair vectors r_j - r_i come from :func:`displacement`,
 the minimum image per periodic axis; a kernel should use ``period`` only through
 :func:`displacement` (or test ``period is None`` before indexing it), since the step passes
 ``None`` for open runs, which numba compiles without any wrapping cost.
@@ -15,9 +15,15 @@ the minimum image per periodic axis; a kernel should use ``period`` only through
 Particle volumes: the neighbour sums of Eqs. 4, 5 and 7 are sums over neighbour volumes of
 l0^d each. A particle may carry another volume, ``omega_j = V_j / l0^d``, and every sum
 weighs neighbour j by it: w_ij -> omega_j w_ij (the ``volume`` argument after ``period``;
-``None``, the default, means omega = 1 for all, compiled without any cost, as for
-``period``). The guards of a dense wall face (Saito et al. 2012, Fig. 3;
-``geometry.refine_wall_face``) have omega = 0: they count in no sum.
+``None`` means omega = 1 for all, compiled without any cost, as for ``period``). The guards
+of a dense wall face (Saito et al. 2012, Fig. 3; ``geometry.refine_wall_face``) have
+omega = 0: they count in no sum.
+
+Compiled kernels (``nb.njit``) have no default arguments: numba compiles one machine-code
+version per combination of argument types, and an argument left out (``omitted``) is a
+different type from the same argument passed as ``None``, so defaults doubled the versions a
+run and the test suite compile (measured: 6 of corrected_gradient, 5 s each). Callers pass
+every argument; the Python wrappers (:func:`gradient`, :func:`gradient_from`) keep defaults.
 
 Threads: a kernel loops (``prange``) over the indices of its ``rows``, not over all N
 particles with a skip. prange splits its range statically into equal parts, and particles are
@@ -107,7 +113,7 @@ def close_pair(position, velocity, i, j, distance2, period):
 
 
 @nb.njit(parallel=True, cache=True)
-def wrap_positions(position, lo, length, rows=None):
+def wrap_positions(position, lo, length, rows):
     """In place: on every axis with length[k] > 0, move the coordinate of each particle into
     [lo[k], lo[k] + length[k]). With ``rows`` (bool mask) only those particles are touched
     (the step passes the moving particles: walls are never moved)."""
@@ -151,7 +157,7 @@ def lattice_constants(spacing: float, radius: float, dim: int) -> LatticeConstan
 
 
 @nb.njit(parallel=True, cache=True)
-def number_density(position, indptr, indices, rows, contributes, re, period=None, volume=None):
+def number_density(position, indptr, indices, rows, contributes, re, period, volume):
     """Eq. 7: n_i = sum_j omega_j w(|r_j - r_i|); also returns the neighbour count within r_e
     (each neighbour counted by its volume omega_j: a count in lattice particles)."""
     n = position.shape[0]
@@ -197,8 +203,7 @@ def smallest_eigenvalue_sym3(m00, m01, m02, m11, m12, m22):
 
 @nb.njit(parallel=True, cache=True)
 def corrected_gradient(position, phi, indptr, indices, rows, corrected, contributes, re, n0,
-                       dim, period=None, volume=None, phi_ref=None, min_condition=0.05,
-                       extra_sum=None, extra_moment=None):
+                       dim, period, volume, phi_ref, min_condition, extra_sum, extra_moment):
     """Eq. 4, made exact for linear fields at the particles flagged ``corrected``.
 
     There the sum of Eq. 4 is multiplied by the inverse of the particle's own moment matrix,
@@ -212,7 +217,7 @@ def corrected_gradient(position, phi, indptr, indices, rows, corrected, contribu
     (the x-z plane) the y axis is left out of M_i.
 
     The sum takes a reference value per particle, d/n0 sum_j (phi_j - ref_i) r_ij/|r_ij|^2
-    w_ij with ref = ``phi_ref`` (None: phi itself, Eq. 4 as printed; the pressure gradient of
+    w_ij with ref = ``phi_ref`` (``phi`` itself for Eq. 4 as printed; the pressure gradient of
     Koshizuka & Oka 1996 passes the neighbourhood minimum of p). This is the one Eq. 4 kernel:
     :func:`gradient_from` and :func:`gradient` call it with no particle flagged.
 
@@ -230,10 +235,7 @@ def corrected_gradient(position, phi, indptr, indices, rows, corrected, contribu
         gz = 0.0
         m00 = m01 = m02 = m11 = m12 = m22 = 0.0
         flagged = corrected[i]
-        if phi_ref is None:
-            ref = phi[i]
-        else:
-            ref = phi_ref[i]
+        ref = phi_ref[i]
         for k in range(indptr[i], indptr[i + 1]):
             j = indices[k]
             if not contributes[j]:
@@ -298,7 +300,7 @@ def gradient_from(position, phi, phi_ref, indptr, indices, rows, contributes, re
     d/n0 sum_j (phi_j - ref_i) (r_j - r_i) / |r_j - r_i|^2 w_ij."""
     unflagged = np.zeros(position.shape[0], dtype=np.bool_)
     return corrected_gradient(position, phi, indptr, indices, rows, unflagged, contributes, re,
-                              n0, dim, as_period(period), volume, phi_ref)
+                              n0, dim, as_period(period), volume, phi_ref, 0.05, None, None)
 
 
 def gradient(position, phi, indptr, indices, rows, contributes, re, n0, dim, period=None,
@@ -309,8 +311,8 @@ def gradient(position, phi, indptr, indices, rows, contributes, re, n0, dim, per
 
 
 @nb.njit(parallel=True, cache=True)
-def laplacian(position, phi, indptr, indices, rows, contributes, re, n0, lam, dim, period=None,
-              volume=None):
+def laplacian(position, phi, indptr, indices, rows, contributes, re, n0, lam, dim, period,
+              volume):
     """Eq. 5: lap phi_i = 2d/(lambda n0) sum_j (phi_j - phi_i) w_ij, for scalar or (N, m) phi."""
     n = position.shape[0]
     m = phi.shape[1]
@@ -335,8 +337,8 @@ def laplacian(position, phi, indptr, indices, rows, contributes, re, n0, lam, di
 
 
 @nb.njit(parallel=True, cache=True)
-def divergence(position, vec, indptr, indices, rows, contributes, re, n0, dim, period=None,
-               volume=None):
+def divergence(position, vec, indptr, indices, rows, contributes, re, n0, dim, period,
+               volume):
     """MPS divergence (the operator of Eq. 4 contracted with r_ij):
     div u_i = d/n0 sum_j (u_j - u_i) . (r_j - r_i) / |r_j - r_i|^2 w_ij."""
     n = position.shape[0]

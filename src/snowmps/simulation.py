@@ -188,7 +188,8 @@ class Simulation:
         if nb is not None and nb.reference_position.shape == self.state.position.shape:
             snow = avalanche_snow(self.state)
             _, count = number_density(self.state.position, *nb.within(self.model.re_density),
-                                      snow, snow, self.model.re_density, self.work.period)
+                                      snow, snow, self.model.re_density, self.work.period,
+                                      self.state.volumes)
             body = count >= max(1, self.model.lattice_density.count // 4)
         self._body = ((self.steps, self.state.size), body)
         return body

@@ -18,7 +18,7 @@ from ..operators import close_pair
 
 @nb.njit(parallel=True, cache=True)
 def collide(position, velocity, indptr, indices, moving, distance, restitution, dt,
-            period=None):
+            period):
     """Collisions of moving particles (module docstring); returns (position, velocity, hits).
     ``period``: periodic box lengths (m, 0 = open axis), see :mod:`snowmps.operators`; the
     moved positions are not wrapped (the step does that)."""

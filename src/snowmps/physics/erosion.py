@@ -107,7 +107,7 @@ def _slope_tangent(position, kind, indptr, indices, i, down, re, period, wall_be
 @nb.njit(parallel=True, cache=True)
 def transitions(position, velocity, kind, pressure, mobilised, indptr, indices, down, re,
                 contact, cos_cone, cohesion, tan_phi, deposition_speed, erosion_speed, min_load,
-                period, wall_support=None, wall_bed=None):
+                period, wall_support, wall_bed):
     """Masks (deposit, erode) of Eq. 23 for this step (see the module docstring).
 
     ``down`` is the unit vector of gravity, ``re`` the radius for the bed direction (m),

@@ -20,7 +20,7 @@ from ..operators import displacement, share, weight
 
 @nb.njit(cache=True)
 def obstacle_forces(position, pressure, moving, tag, indptr, indices, n_tags, re, n0, dim,
-                    volume, period, relative_volume=None):
+                    volume, period, relative_volume):
     """(n_tags, 3) forces (N; N per metre of width in 2D) on the tagged obstacles, and the
     largest pressure (Pa) on each obstacle's particles in contact with snow. ``volume`` is
     l0^d; ``relative_volume`` the particles' omega (operators module), None = 1."""

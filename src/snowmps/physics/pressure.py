@@ -275,7 +275,7 @@ SURFACE_PRESSURES = ("zero", "half-layer")
 
 
 @nb.njit(parallel=True, cache=True)
-def local_minimum_pressure(position, pressure, indptr, indices, has_pressure, re, period=None):
+def local_minimum_pressure(position, pressure, indptr, indices, has_pressure, re, period):
     """p^_i = min(p_i, min_j p_j) over pressure-carrying neighbours within r_e."""
     out = pressure.copy()
     rows_on = np.flatnonzero(has_pressure)  # balanced threads (see operators.py)
@@ -330,7 +330,7 @@ def pressure_gradient(name, position, pressure, indptr, indices, moving, has_pre
         raise ValueError(f"unknown pressure gradient {name!r}; valid: {', '.join(GRADIENTS)}")
     if name == "corrected":
         return corrected_gradient(position, pressure, indptr, indices, moving, moving,
-                                  has_pressure, re, n0, dim, period, volume, None, 0.05,
+                                  has_pressure, re, n0, dim, period, volume, pressure, 0.05,
                                   wall_hg, wall_m)
     if name == "plain":
         reference = pressure
@@ -364,14 +364,14 @@ def half_layer_pressure(position, pressure, indptr, indices, surface, has_pressu
     consistent gradient, every pressure is rho g l0/2 lower (docs/validation.md).
     """
     grad = corrected_gradient(position, pressure, indptr, indices, surface, surface,
-                              has_pressure, re, n0, dim, as_period(period), volume, None, 0.05,
-                              wall_hg, wall_m)
+                              has_pressure, re, n0, dim, as_period(period), volume, pressure,
+                              0.05, wall_hg, wall_m)
     return 0.5 * spacing * np.sqrt((grad ** 2).sum(axis=1))
 
 
 @nb.njit(parallel=True, cache=True)
 def dynamic_stabilisation(position, velocity, indptr, indices, moving, distance, relaxation, dt,
-                          period=None):
+                          period):
     """Velocity correction after the Dynamic Stabilisation (DS) idea of Tsuruta, Khayyer &
     Gotoh (2013, Comput. Fluids 82:158): a momentum-conserving pair correction that acts only
     on pairs closer than a reference distance. The formula below is this project's, written

@@ -62,7 +62,6 @@ class Rheology(Settings):
                                                "at the switch", unit="Pa s^2", lo=0.0,
                                                lo_open=True, optional=True,
                                                key="dilatant_coefficient_pa_s2")
-
     @property
     def is_newtonian(self) -> bool:
         """True when eta' = eta everywhere (also a Bingham law with c = 0 and phi = 0 and no
@@ -134,7 +133,7 @@ def effective_viscosity(shear_rate, pressure, law):
 
 @nb.njit(parallel=True, cache=True)
 def shear_rate(position, velocity, indptr, indices, rows, re, n0, dim, wall_depth, gap,
-               beta_max, period, volume=None, wall_s=None):
+               beta_max, period, volume, wall_s):
     """gdot_i = sqrt(2 D:D) with grad u from Eq. 4 (every neighbour within r_e counts; wall
     particles with a depth carry the mirrored no-slip velocity of physics/viscosity.py, others
     their own, normally zero, velocity). ``wall_s`` (n, 3): the surface walls' sum

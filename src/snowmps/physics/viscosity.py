@@ -63,7 +63,7 @@ def _pair_viscosity(eta, i, j, moving_j, midpoint, gdot, pressure, law):
 @nb.njit(parallel=True, cache=True)
 def predict_velocity(position, velocity, indptr, indices, moving, eta, rho, gravity, dt,
                      re_lap, n0_lap, lam, dim, midpoint, gdot, pressure, law, wall_depth, gap,
-                     beta_max, period, volume=None):
+                     beta_max, period, volume):
     """Explicit Eq. 10 with a per-particle viscosity eta (Pa s) and the pair viscosity of
     ``midpoint`` (else harmonic; gdot, pressure, law as in physics/rheology.py); returns u*
     (rows of fixed particles keep their velocity)."""
