@@ -15,7 +15,8 @@ from .plots.run import FIGURES
 from .usage import UsageError, check_writable, non_negative, positive
 
 VALIDATIONS = ("hydrostatic-2d", "hydrostatic-3d", "dam-break-2d", "dam-break-3d",
-               "bingham-poiseuille", "coulomb-slope", "stopping", "erosion-threshold")
+               "bingham-poiseuille", "coulomb-slope", "stopping", "erosion-threshold",
+               "sliding-block-2d", "sliding-block-3d")
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -186,11 +187,12 @@ def _finish(sim, out, args) -> int:
 
 def _validate(args) -> int:
     from .validate import (bingham_poiseuille, coulomb_slope, dam_break, erosion_threshold,
-                           hydrostatic, stopping)
+                           hydrostatic, sliding_block, stopping)
 
     modules = {"hydrostatic": hydrostatic, "dam-break": dam_break,
                "bingham-poiseuille": bingham_poiseuille, "coulomb-slope": coulomb_slope,
-               "stopping": stopping, "erosion-threshold": erosion_threshold}
+               "stopping": stopping, "erosion-threshold": erosion_threshold,
+               "sliding-block": sliding_block}
     if args.name in modules:
         kind, dim = args.name, 2
     else:

@@ -96,6 +96,7 @@ class Workspace:
         # None when no axis is periodic: the kernels then compile without any wrapping
         self.period = model.period if model.is_periodic else None
         self.lo = model.periodic_origin
+        self.strength = None  # this step's Coulomb normal-stress terms (stages/rheology.py)
 
     def invalidate_solvers(self) -> None:
         """Drop the preconditioners (the matrices change size or order)."""

@@ -26,14 +26,18 @@ SNOW = dict(density=200.0, viscosity=0.012, adhesive_force=0.0, friction_angle_d
 
 def snow_block(dim: int = 3, spacing: float = 0.01, slope_deg: float = 35.0,
                block_length: float = 0.3, block_height: float = 0.1, width: float = 0.2,
-               chute_length: float = 1.5, rheology: str = "bingham_dilatant",
-               cover_thickness: float = 0.0, end_time: float = 2.0,
+               chute_length: float = 1.5, rheology: str | Rheology = "bingham_dilatant",
+               cover_thickness: float = 0.0, end_time: float = 2.0, block_start: float = 0.0,
                **model_options) -> Case:
-    """Bingham-dilatant snow block sliding down a 35 deg chute (3D or 2D).
+    """Bingham-dilatant snow block sliding down a 35 deg chute (3D or 2D). ``rheology``: a law's
+    name (with the paper's snow parameters) or a :class:`Rheology`; ``block_start`` (m): the
+    gap between the chute's upper end wall and the block.
 
     ``cover_thickness`` (m) lays an erodible cover over the whole chute floor; the block
     then rests on it."""
     kw = dict(model_options)
+    if isinstance(rheology, Rheology):  # a law with its own parameters
+        kw["rheology"], rheology = rheology, rheology.name
     kw.setdefault("rheology", Rheology(rheology, adhesive_force=SNOW["adhesive_force"],
                                        friction_angle_deg=SNOW["friction_angle_deg"]))
     theta = np.radians(slope_deg)
@@ -48,9 +52,11 @@ def snow_block(dim: int = 3, spacing: float = 0.01, slope_deg: float = 35.0,
     length = snap(chute_length, spacing, "chute_length")
     height = snap(2 * block_height, spacing, "chute wall height")
     tc = snap(cover_thickness, spacing, "cover_thickness") if cover_thickness > 0 else 0.0
-    check_tank_fits([[lb, w, hb], [length, w, tc]] if tc else [[lb, w, hb]], [0, 0, 0],
+    check_tank_fits([[lb + block_start, w, hb], [length, w, tc]] if tc
+                    else [[lb + block_start, w, hb]], [0, 0, 0],
                     [length, w, height], spacing, dim, layers)
-    snow = lattice_block([0, 0, tc], [lb, w, tc + hb], spacing, dim)
+    x0 = snap(block_start, spacing, "block_start") if block_start > 0 else 0.0
+    snow = lattice_block([x0, 0, tc], [x0 + lb, w, tc + hb], spacing, dim)
     cover = lattice_block([0, 0, 0], [length, w, tc], spacing, dim) if tc else np.zeros((0, 3))
     walls, kind, depth = tank_walls([0, 0, 0], [length, w, height], spacing, dim, layers, inner,
                                     with_depth=True)

@@ -36,6 +36,7 @@ from ..params import Settings, param
 from .walls import wall_factor
 
 RHEOLOGIES = ("newtonian", "bingham", "bingham_dilatant")
+NORMAL_STRESSES = ("pressure", "overburden")
 
 
 @dataclass(frozen=True)
@@ -62,6 +63,30 @@ class Rheology(Settings):
                                                "at the switch", unit="Pa s^2", lo=0.0,
                                                lo_open=True, optional=True,
                                                key="dilatant_coefficient_pa_s2")
+    normal_stress: str = param("pressure", "normal stress sigma in tau0 = c + sigma tan(phi): "
+                               "'pressure' the solved pressure (the paper), 'overburden' at "
+                               "least the weight of the snow above (physics/overburden.py)",
+                               choices=NORMAL_STRESSES)
+    bed_friction_angle_deg: float | None = param(None, "friction angle delta of the snow in "
+                                                 "contact with a wall (within l0 of it); "
+                                                 "omitted: phi", unit="degrees", lo=0.0,
+                                                 hi=90.0, hi_open=True, optional=True)
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        delta = self.bed_friction_angle_deg
+        if delta is not None and delta != self.friction_angle_deg and self.friction_angle_deg == 0:
+            raise ValueError("bed_friction_angle_deg: a bed friction angle other than the inner "
+                             "one needs friction_angle_deg > 0 (the bed scales tan(phi))")
+
+    @property
+    def bed_ratio(self) -> float:
+        """tan(delta) / tan(phi): the factor on sigma for snow in contact with a wall."""
+        delta = self.bed_friction_angle_deg
+        if delta is None or delta == self.friction_angle_deg:
+            return 1.0
+        return math.tan(math.radians(delta)) / self.tan_phi
+
     @property
     def is_newtonian(self) -> bool:
         """True when eta' = eta everywhere (also a Bingham law with c = 0 and phi = 0 and no

@@ -22,6 +22,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
+from ..physics.overburden import coulomb_normal_stress
 from ..physics.stress import gradient_matrices, near_free_surface, stress_operator, \
     velocity_gradient
 from ..physics.viscosity import assemble_viscous, explicit_limit, predict_velocity
@@ -54,7 +55,8 @@ def _explicit_velocity(ctx):
                               pair_eta, model.material.density, model.gravity_vector, dt,
                               model.re_laplacian, ll.n0, ll.lam, model.dim,
                               v.viscosity_mean == "midpoint" and not stress, ctx.shear_rate,
-                              s.pressure, model.law_parameters, s.wall_depth, ctx.gap,
+                              coulomb_normal_stress(ctx.work.strength, s.pressure),
+                              model.law_parameters, s.wall_depth, ctx.gap,
                               v.wall_mirror_beta_max, ctx.period, ctx.volume)
     wall_b = wall_part(ctx.wall_now, "b")
     if wall_b is not None:  # the surface walls' no-slip part: -eta_i sum(omega w beta) u_i
@@ -74,7 +76,9 @@ def viscous_solve(ctx) -> None:
     s, model, moving = ctx.state, ctx.model, ctx.moving
     eta = ctx.viscosity
     if not model.rheology.is_newtonian:  # tau0 from this step's pressure
-        eta = model.rheology.viscosity(ctx.shear_rate, ctx.pressure, model.dynamic_viscosity)
+        eta = model.rheology.viscosity(ctx.shear_rate,
+                                       coulomb_normal_stress(ctx.work.strength, ctx.pressure),
+                                       model.dynamic_viscosity)
         eta[~moving] = 0.0
         s.viscosity = eta
     u_new, ctx.viscous = implicit_viscous_velocity(s, model, ctx.work, ctx.nb, moving, eta,
@@ -128,7 +132,8 @@ def viscous_system(state, model, work, nb, moving, eta, gap, dt, volume=None, wa
                                     re_lap=model.re_laplacian, n0_lap=ll.n0, lam=ll.lam,
                                     dim=model.dim,
                                     pair_mean="harmonic" if stress else v.viscosity_mean,
-                                    shear_rate=state.shear_rate, pressure=state.pressure,
+                                    shear_rate=state.shear_rate,
+                                    pressure=coulomb_normal_stress(work.strength, state.pressure),
                                     law=model.law_parameters, wall_depth=state.wall_depth,
                                     gap=gap, beta_max=v.wall_mirror_beta_max,
                                     period=work.period, volume=volume)
@@ -173,7 +178,8 @@ def yield_operator(state, model, work, nb, moving, eta, gap, volume=None, wall_s
     # unbounded; so tau <= tau0 (Bingham branch) whatever the flow
     grad = velocity_gradient(grads, known, velocity)
     gradient_norm = np.sqrt(np.einsum("iab,iab->i", grad, grad))
-    eta_now = model.rheology.viscosity(gradient_norm, state.pressure[rows], eta0)
+    sigma = coulomb_normal_stress(work.strength, state.pressure)
+    eta_now = model.rheology.viscosity(gradient_norm, sigma[rows], eta0)
     surface = near_free_surface(state.position, *nb.within(model.re_shear_rate), moving,
                                 state.free_surface, model.re_shear_rate, work.period)
     return stress_operator(grads, known, eta_yield, velocity, rho=model.material.density,
