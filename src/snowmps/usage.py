@@ -12,28 +12,27 @@ class UsageError(Exception):
     pass
 
 
-def positive(name):
+def _finite_number(name, least: float, strict: bool):
+    """argparse type: a finite float above ``least`` (or at least it, when not ``strict``)."""
+    bound = f"{'>' if strict else '>='} {least:g}"
+
     def parse(text):
         try:
             value = float(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
-        if not (value > 0 and math.isfinite(value)):
-            raise argparse.ArgumentTypeError(f"{name} must be a finite number > 0, got {text}")
+        if not (math.isfinite(value) and (value > least if strict else value >= least)):
+            raise argparse.ArgumentTypeError(f"{name} must be a finite number {bound}, got {text}")
         return value
     return parse
+
+
+def positive(name):
+    return _finite_number(name, 0.0, strict=True)
 
 
 def non_negative(name):
-    def parse(text):
-        try:
-            value = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
-        if not (value >= 0 and math.isfinite(value)):
-            raise argparse.ArgumentTypeError(f"{name} must be a finite number >= 0, got {text}")
-        return value
-    return parse
+    return _finite_number(name, 0.0, strict=False)
 
 
 def check_writable(folder: Path) -> None:

@@ -52,10 +52,9 @@ def snow_block(dim: int = 3, spacing: float = 0.01, slope_deg: float = 35.0,
     length = snap(chute_length, spacing, "chute_length")
     height = snap(2 * block_height, spacing, "chute wall height")
     tc = snap(cover_thickness, spacing, "cover_thickness") if cover_thickness > 0 else 0.0
-    check_tank_fits([[lb + block_start, w, hb], [length, w, tc]] if tc
-                    else [[lb + block_start, w, hb]], [0, 0, 0],
-                    [length, w, height], spacing, dim, layers)
     x0 = snap(block_start, spacing, "block_start") if block_start > 0 else 0.0
+    check_tank_fits([[x0 + lb, w, hb], [length, w, tc]] if tc else [[x0 + lb, w, hb]],
+                    [0, 0, 0], [length, w, height], spacing, dim, layers)
     snow = lattice_block([x0, 0, tc], [x0 + lb, w, tc + hb], spacing, dim)
     cover = lattice_block([0, 0, 0], [length, w, tc], spacing, dim) if tc else np.zeros((0, 3))
     walls, kind, depth = tank_walls([0, 0, 0], [length, w, height], spacing, dim, layers, inner,

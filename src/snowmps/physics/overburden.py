@@ -76,7 +76,6 @@ def _bed_sums(position, indptr, indices, moving, re, period, wall_g):
 def _spread_normals(position, indptr, indices, moving, re, period, normal, known):
     """One pass: a moving particle without a normal takes the weighted mean of its moving
     neighbours' normals (Jacobi: from the input arrays)."""
-    n = position.shape[0]
     out = normal.copy()
     now = known.copy()
     rows_on = np.flatnonzero(moving)
@@ -106,7 +105,6 @@ def _spread_normals(position, indptr, indices, moving, re, period, normal, known
 @nb.njit(parallel=True, cache=True)
 def _deepen(position, indptr, indices, moving, snow, normal, depth, spacing, period):
     """One pass of the depth: h_i = mean over the next layer up of (h_j + s_ij), or l0/2."""
-    n = position.shape[0]
     out = depth.copy()
     lo, hi, lat = ABOVE_MIN * spacing, ABOVE_MAX * spacing, LATERAL * spacing
     rows_on = np.flatnonzero(moving)

@@ -74,8 +74,7 @@ class Rheology(Settings):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        delta = self.bed_friction_angle_deg
-        if delta is not None and delta != self.friction_angle_deg and self.friction_angle_deg == 0:
+        if self.friction_angle_deg == 0 and self.bed_friction_angle_deg not in (None, 0.0):
             raise ValueError("bed_friction_angle_deg: a bed friction angle other than the inner "
                              "one needs friction_angle_deg > 0 (the bed scales tan(phi))")
 

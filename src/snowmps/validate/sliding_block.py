@@ -69,7 +69,6 @@ def _run(out_dir, dim, l0, layers, slope_deg, end_time, progress, **options):
     # off the body: displaced from the centre of mass's motion by more than 5 l0
     out["off_body"] = float(np.mean(np.linalg.norm(shift - shift.mean(axis=0), axis=1)
                                     > 5 * l0)) if len(shift) else float("nan")
-    out["particles"] = int(moving0.sum())
     return out
 
 
@@ -81,8 +80,7 @@ def run(dim: int, out_dir: Path, spacing: float | None = None, progress: bool = 
     errors, criteria, rows, runs = {}, {}, [], {}
     passed = True
     for n in rest_layers:
-        r = _run(out_dir, dim, l0, n, phi - 4.0, STANDARD["rest_time"], progress,
-                 **dict(options))
+        r = _run(out_dir, dim, l0, n, phi - 4.0, STANDARD["rest_time"], progress, **options)
         runs[("rest", n)] = r
         late = r["t"] >= 1.0
         ratio = float(r["ke"][late].max() / max(r["ke"].max(), 1e-300)) if late.any() else 1.0
@@ -94,8 +92,7 @@ def run(dim: int, out_dir: Path, spacing: float | None = None, progress: bool = 
     expected = G * (np.sin(theta) - np.cos(theta) * np.tan(np.radians(phi)))
     errors["slide_expected_acceleration_m_s2"] = float(expected)
     for n in slide_layers:
-        r = _run(out_dir, dim, l0, n, phi + 10.0, STANDARD["slide_time"], progress,
-                 **dict(options))
+        r = _run(out_dir, dim, l0, n, phi + 10.0, STANDARD["slide_time"], progress, **options)
         runs[("slide", n)] = r
         t, com = r["t"], r["com"]
         use = t >= 0.1
@@ -117,7 +114,9 @@ def run(dim: int, out_dir: Path, spacing: float | None = None, progress: bool = 
     result = ValidationResult(name, bool(passed), errors, criteria,
                               figure=str(out_dir / f"{name}.png"),
                               table=str(out_dir / "sliding-block.csv"),
-                              extra=dict(spacing=l0, dim=dim))
+                              extra=dict(spacing=l0, dim=dim,
+                                         normal_stress=options.get("normal_stress",
+                                                                   "overburden")))
     write_result(out_dir, result)
     return result
 
