@@ -61,6 +61,10 @@ class Case:
     # the propagation front is this percentile of the snow's downslope coordinate
     # (diagnostics.propagation_front)
     front_percentile: float = 99.0
+    # the run ends when the snow's kinetic energy has stayed below ``rest_fraction`` of its
+    # peak for this long (s of simulated time; checks.AtRest); None: it runs to end_time
+    stop_at_rest: float | None = None
+    rest_fraction: float = 1e-3
     # the named obstacles; a particle's ``tag`` is the index of its obstacle here
     obstacles: tuple = ()
     # x (m) where the runout starts: the snow retained upstream of an obstacle is counted from

@@ -10,7 +10,9 @@
 ``ObstacleForces``     the force of the snow on each named obstacle and its peaks;
 ``PeakTracker``        the runout and the peak speed; ``PeakRasters`` the peak-value rasters;
 ``ParticleRemoval``    moving particles that left the domain are removed;
-``MassCheck``          moving plus erodible snow stays the initial total (Eq. 23 relabels).
+``MassCheck``          moving plus erodible snow stays the initial total (Eq. 23 relabels);
+``AtRest``             with ``stop_at_rest``, the run ends once the snow has been at rest that
+                       long (kinetic energy at most ``rest_fraction`` of its peak).
 
 A check raises :class:`SimulationError`; the run then marks its summary failed and keeps its
 last checkpoint.
@@ -186,9 +188,28 @@ class MassCheck:
                                   f"at step {sim.steps}")
 
 
+class AtRest:
+    """Ends the run (``progress.stopped = "at rest"``) once the moving snow's kinetic energy has
+    stayed at or below ``rest_fraction`` of its peak (``progress.peak_kinetic``, EnergyCheck)
+    for ``stop_at_rest`` seconds of simulated time. Only after the snow has moved at all: a
+    release at rest has zero energy and zero peak."""
+
+    def __call__(self, sim, info) -> None:
+        s, p = sim.settings, sim.progress
+        if s.stop_at_rest is None or p.peak_kinetic <= 0.0:
+            return
+        ke = kinetic_energy(sim.state, sim.model.particle_mass)
+        if ke > s.rest_fraction * p.peak_kinetic:
+            p.at_rest_since = None
+        elif p.at_rest_since is None:
+            p.at_rest_since = sim.time
+        elif sim.time - p.at_rest_since >= s.stop_at_rest - 1e-12:
+            p.stopped = "at rest"
+
+
 def default_callbacks(case) -> list:
     """The callbacks on by default, in their order (module docstring)."""
     out = [FiniteCheck(), SolveCheck(), StepFractionCheck(), EnergyCheck()]
     if case.obstacles:
         out.append(ObstacleForces())
-    return out + [PeakTracker(), PeakRasters(), ParticleRemoval(), MassCheck()]
+    return out + [PeakTracker(), PeakRasters(), ParticleRemoval(), MassCheck(), AtRest()]

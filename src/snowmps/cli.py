@@ -36,6 +36,10 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.add_argument("--checkpoint-interval", type=positive("--checkpoint-interval"),
                    help="simulated time between checkpoints (s; default 10 output intervals)")
+    r.add_argument("--stop-at-rest", type=positive("--stop-at-rest"), metavar="T",
+                   help="end the run once the snow's kinetic energy has stayed below 0.1 %% "
+                        "of its peak for T s of simulated time (default: the scenario's "
+                        "[output] stop_at_rest_s, if any)")
     r.add_argument("--allow-unconverged", action="store_true",
                    help="continue past a pressure or viscous solve that did not converge "
                         "(counted in summary.json) instead of stopping")
@@ -154,7 +158,8 @@ def _run(args) -> int:
     check_writable(out)
     sim = Simulation(case, out, output_interval=args.output_interval, progress=not args.quiet,
                      checkpoint_interval=args.checkpoint_interval,
-                     allow_unconverged=args.allow_unconverged, command=args.command_line)
+                     allow_unconverged=args.allow_unconverged, command=args.command_line,
+                     stop_at_rest=args.stop_at_rest)
     print(sim, file=sys.stderr)
     return _finish(sim, out, args)
 
@@ -179,6 +184,9 @@ def _finish(sim, out, args) -> int:
         figures = ", figures/" if all_figures(out) else ""
         write_report(out, make_figures=False)
         figures += ", report.html"
+    if summary.get("stopped"):
+        print(f"the snow came to rest: stopped at t = {summary['stopped_at_s']:.4g} s "
+              f"(end time {summary['end_time_s']:g} s)", file=sys.stderr)
     print(f"finished {summary['steps']} steps in {summary['wall_seconds']:.1f} s; "
           f"results in {out}/ (particles.pvd, timeseries.csv, summary.json{figures})",
           file=sys.stderr)

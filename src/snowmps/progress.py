@@ -23,6 +23,9 @@ class RunSettings:
     max_step_fraction: float = 1.0
     # kinetic energy minus gravity's work may grow by at most this share of the energy scale
     energy_growth_fraction: float = 0.25
+    # end the run once the kinetic energy stayed below rest_fraction x its peak this long (s)
+    stop_at_rest: float | None = None
+    rest_fraction: float = 1e-3
 
 
 @dataclass
@@ -53,3 +56,5 @@ class RunProgress:
     domain: tuple | None = None
     peaks: object = None  # output/rasters.PeakFields: the running peak-value rasters
     schedules: dict = field(default_factory=dict)  # writer name -> its schedule
+    at_rest_since: float | None = None  # s: when the kinetic energy last fell below the bar
+    stopped: str | None = None  # why the run ended before end_time ("at rest")

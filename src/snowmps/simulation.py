@@ -74,7 +74,8 @@ class Simulation:
                  callbacks: list | None = None, checkpoint_interval: float | None = None,
                  checkpoint_wall_interval: float = 600.0, keep_checkpoints: int = 3,
                  allow_unconverged: bool = False, max_step_fraction: float = 1.0,
-                 energy_growth_fraction: float = 0.25, command: list[str] | None = None):
+                 energy_growth_fraction: float = 0.25, command: list[str] | None = None,
+                 stop_at_rest: float | None = None, rest_fraction: float | None = None):
         self.case = case
         self.command = list(sys.argv if command is None else command)  # for the record
         self.out_dir = Path(out_dir) if out_dir is not None else None
@@ -89,7 +90,9 @@ class Simulation:
             keep_checkpoints=int(keep_checkpoints),
             write_snapshots=write_snapshots and self.out_dir is not None,
             allow_unconverged=allow_unconverged, max_step_fraction=float(max_step_fraction),
-            energy_growth_fraction=float(energy_growth_fraction))
+            energy_growth_fraction=float(energy_growth_fraction),
+            stop_at_rest=case.stop_at_rest if stop_at_rest is None else float(stop_at_rest),
+            rest_fraction=case.rest_fraction if rest_fraction is None else float(rest_fraction))
         self.show_progress = progress
         self.callbacks = list(callbacks or [])  # the user's, after the per-step writers
         self.default_callbacks = default_callbacks(case)
@@ -281,7 +284,7 @@ class Simulation:
         every_step = [w for w in self.writers if isinstance(w.schedule, EveryStep)]
         scheduled = [w for w in self.writers if not isinstance(w.schedule, EveryStep)]
         try:
-            while self.time < self.end_time - 1e-12:
+            while self.time < self.end_time - 1e-12 and self.progress.stopped is None:
                 info = self._advance()
                 for callback in self.default_callbacks:
                     callback(self, info)
@@ -418,7 +421,8 @@ class Simulation:
                   checkpoint_wall_interval=s.checkpoint_wall_interval,
                   keep_checkpoints=s.keep_checkpoints, allow_unconverged=s.allow_unconverged,
                   max_step_fraction=s.max_step_fraction,
-                  energy_growth_fraction=s.energy_growth_fraction)
+                  energy_growth_fraction=s.energy_growth_fraction,
+                  stop_at_rest=s.stop_at_rest, rest_fraction=s.rest_fraction)
         sim.progress = data["progress"]
         sim.work.neighbors = data["neighbors"]
         sim.work.builds = data["builds"]
@@ -438,6 +442,9 @@ class Simulation:
             "command": self.command,
             "end_time_s": self.end_time,
             "time_s": self.time,
+            # why the run ended before end_time_s ("at rest"), and when; None: it did not
+            "stopped": p.stopped,
+            "stopped_at_s": self.time if p.stopped else None,
             "steps": self.steps,
             "wall_seconds": wall,
             "stage_seconds": p.stage_seconds,

@@ -186,6 +186,7 @@ def build_case(sc: Scenario, base_dir: Path | None = None) -> Case:
                 state=prepare_state(state, model),
                 end_time=sc.end_time_s, output_interval=sc.output.interval_s,
                 front_percentile=sc.output.front_percentile,
+                stop_at_rest=sc.output.stop_at_rest_s, rest_fraction=sc.output.rest_fraction,
                 flow_direction=np.array([1.0, 0.0, 0.0]), front_origin=0.0,
                 raster=Raster(grid, cos), obstacles=tuple(names), runout_start_x=float(x1),
                 walls=geometry,
@@ -232,6 +233,7 @@ def _build_tank_case(sc: Scenario) -> Case:
                 state=prepare_state(state, model),
                 end_time=sc.end_time_s, output_interval=sc.output.interval_s,
                 front_percentile=sc.output.front_percentile,
+                stop_at_rest=sc.output.stop_at_rest_s, rest_fraction=sc.output.rest_fraction,
                 walls=wall_geometry.tank([0, 0, 0], size, dim, margin=model.re_laplacian),
                 parameters=dict(scenario=resolved(sc, None), wall_layers=layers,
                                 tank_m=size))
@@ -345,6 +347,7 @@ def _build_dem_case(sc: Scenario, base_dir: Path | None, dem) -> Case:
                 state=prepare_state(state, model),
                 end_time=sc.end_time_s, output_interval=sc.output.interval_s,
                 front_percentile=sc.output.front_percentile,
+                stop_at_rest=sc.output.stop_at_rest_s, rest_fraction=sc.output.rest_fraction,
                 flow_direction=down, front_origin=float(c @ down), raster=Raster(grid, cos),
                 walls=_terrain_geometry(dem, t.extent_m, model.re_laplacian),
                 obstacles=tuple(o.name for o in sc.obstacles),

@@ -321,6 +321,12 @@ class Output(Strict):
     front_percentile: float = Field(99.0, ge=50, le=100, description="the propagation front "
                                     "is this percentile of the snow's downslope coordinate "
                                     "(docs/results.md); 100: the farthest particle")
+    stop_at_rest_s: float | None = Field(None, gt=0, le=1e5, description="end the run once the "
+                                         "snow's kinetic energy has stayed below "
+                                         "rest_fraction of its peak for this long (simulated "
+                                         "s); omitted: run to end_time_s")
+    rest_fraction: float = Field(1e-3, gt=0, lt=1, description="kinetic energy, as a share of "
+                                 "its peak, below which the snow counts as at rest")
 
 
 class Scenario(Strict):
