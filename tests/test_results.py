@@ -53,7 +53,7 @@ def test_deposit_volume_from_the_raster_matches_the_deposited_particles(stopping
 
 def test_snow_retained_upstream_of_an_obstacle(tmp_path):
     out = tmp_path / "stakes"
-    assert main(["run", "lab-stakes-0.04", "--dim", "2", "--spacing", "0.02", "--end-time",
+    assert main(["run", "lab-stakes-0.04", "--spacing", "0.02", "--end-time",
                  "0.05", "--quiet", "--no-figures", "--out", str(out)]) == 0
     summary = json.loads((out / "summary.json").read_text())
     o = summary["obstacles"]["stakes"]
@@ -118,7 +118,7 @@ def test_runout_and_peaks_are_tracked_without_an_output_folder():
     from snowmps.simulation import Simulation
 
     seen = []
-    case = _scenario_case("lab-stakes-0.04", spacing=0.02, end_time=0.05, dim=2)
+    case = _scenario_case("lab-stakes-0.04", spacing=0.04, end_time=0.05)
     s = Simulation(case, None, progress=False,
                    callbacks=[lambda sim, info: seen.append((sim.propagation(),
                                                              max_speed(sim.state)))]).run()

@@ -1,6 +1,7 @@
 """Scenario files: schema errors, built-in scenarios, particle placement."""
 
 import copy
+import json
 import tomllib
 
 import numpy as np
@@ -191,6 +192,7 @@ def test_cover_polygon_on_the_chute():
     expected = 2 * (1.0 / np.cos(np.radians(35.0)) / 0.02) * (0.16 / 0.02)
     assert len(cover) == pytest.approx(expected, rel=0.1)
     data["dim"] = 2
+    data["obstacles"] = []  # (refused in 2D before the cover is looked at)
     with pytest.raises(ScenarioError, match="cover: polygons need dim = 3"):
         build_case(parse_scenario(data))
 
@@ -225,3 +227,38 @@ def test_block_releases_must_fit_the_tank():
     data["release"] = [{"type": "block", "lo_m": [0, 0, 0], "hi_m": [0.1, 0.1, 0.1]}]
     with pytest.raises(ScenarioError, match="block release belongs in a tank"):
         build_case(parse_scenario(data))
+
+
+def test_the_snow_as_defined_beside_the_particles_laid_for_it(capsys):
+    # the paper's field set: a 0.25 m cover at l0 = 0.5 m is one layer, 1.81 x its mass
+    from snowmps.cli import main
+
+    assert main(["check", "field-parabola-paper"]) == 0
+    out = capsys.readouterr().out.strip().splitlines()
+    m = json.loads(out[-1])["masses"]
+    assert m["cover_particles_kg"] == 216_000 * 320.0 * 0.5 ** 3
+    assert m["cover_particles_kg"] / m["cover_defined_kg"] == pytest.approx(1.81, abs=0.01)
+    assert m["release_particles_kg"] / m["release_defined_kg"] == pytest.approx(0.997,
+                                                                                abs=0.001)
+    assert [line for line in out if "warning" in line] == [
+        "field-parabola-paper: warning: the cover's particles weigh 8.64e+06 kg against "
+        "4.769e+06 kg as defined (1.81 x): its thickness is laid in whole layers of "
+        "spacing_m = 0.5 m; a spacing_m that divides the thickness keeps its mass"]
+    # the lab chute's box release is laid exactly: 9,000 particles of 200 kg/m^3 x (1 cm)^3
+    from snowmps.case import snow_masses
+
+    case = build_case(load_scenario("lab-slope-only"))
+    lab = snow_masses(case, 9000, 0)
+    assert lab["release_defined_kg"] == pytest.approx(1.8, rel=1e-12)
+    assert lab["release_particles_kg"] == pytest.approx(1.8, rel=1e-12)
+    assert lab["cover_defined_kg"] == lab["cover_particles_kg"] == 0.0
+
+
+def test_obstacles_in_2d_are_refused_in_one_line():
+    # the 2D strip is one particle wide: 0.02 m and 0.04 m stakes were the same solid wall
+    for name in ("lab-stakes-0.02", "lab-notched-board"):
+        sc = load_scenario(name).model_copy(update={"dim": 2})
+        with pytest.raises(ScenarioError, match=r"obstacles\.0 \(.*\): \w+ obstacles need "
+                                                r"dim = 3 \(in 2D the strip") as e:
+            build_case(sc)
+        assert "\n" not in str(e.value)

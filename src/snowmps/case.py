@@ -65,6 +65,9 @@ class Case:
     # peak for this long (s of simulated time; checks.AtRest); None: it runs to end_time
     stop_at_rest: float | None = None
     rest_fraction: float = 1e-3
+    # the snow as the scenario defines it, area x thickness (m^3; m^2 in 2D): "release" and
+    # "cover" (scenario/resources.defined_snow); None for cases built in Python
+    defined_snow: dict | None = None
     # the named obstacles; a particle's ``tag`` is the index of its obstacle here
     obstacles: tuple = ()
     # x (m) where the runout starts: the snow retained upstream of an obstacle is counted from
@@ -77,3 +80,16 @@ class Case:
     walls: WallGeometry | None = None
     # what describes the case for its record and the validations (geometry, the scenario)
     parameters: dict = field(default_factory=dict)
+
+
+def snow_masses(case: Case, moving: int, erodible: int) -> dict | None:
+    """The release's and the cover's mass (kg; kg per metre in 2D) as the scenario defines
+    them (area x thickness x density) beside the mass of the particles laid for them
+    (``moving`` and ``erodible`` at the start); None for a case without a definition."""
+    if case.defined_snow is None:
+        return None
+    rho, m = case.model.material.density, case.model.particle_mass
+    return {"release_defined_kg": rho * case.defined_snow["release"],
+            "release_particles_kg": moving * m,
+            "cover_defined_kg": rho * case.defined_snow["cover"],
+            "cover_particles_kg": erodible * m}

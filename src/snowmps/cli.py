@@ -161,6 +161,12 @@ def _run(args) -> int:
                      allow_unconverged=args.allow_unconverged, command=args.command_line,
                      stop_at_rest=args.stop_at_rest)
     print(sim, file=sys.stderr)
+    from .case import snow_masses
+    from .state import Kind
+
+    masses = snow_masses(case, case.state.count(Kind.MOVING), case.state.count(Kind.ERODIBLE))
+    for line in mass_warnings(masses, case.model.spacing):
+        print(f"snowmps: {line}", file=sys.stderr)
     return _finish(sim, out, args)
 
 
@@ -259,8 +265,26 @@ def _check(args) -> int:
           f"domain {s['domain_m']['lo']} .. {s['domain_m']['hi']} m, "
           f"estimated memory {s['estimated_memory_MiB']:,} MiB of "
           f"{s['available_memory_MiB']:,} MiB available")
+    for line in mass_warnings(s["masses"], case.model.spacing):
+        print(f"{args.scenario}: {line}")
     print(json.dumps(s))
     return 0
+
+
+def mass_warnings(masses: dict | None, spacing: float, tolerance: float = 0.1) -> list[str]:
+    """A line for the release and for the cover whose particles weigh more than ``tolerance``
+    off the scenario's definition (area x thickness x density): a thickness laid in whole
+    layers of l0."""
+    out = []
+    for part in ("release", "cover"):
+        defined = masses[f"{part}_defined_kg"] if masses else 0.0
+        laid = masses[f"{part}_particles_kg"] if masses else 0.0
+        if defined > 0 and abs(laid - defined) > tolerance * defined:
+            out.append(f"warning: the {part}'s particles weigh {laid:.4g} kg against "
+                       f"{defined:.4g} kg as defined ({laid / defined:.2f} x): its thickness "
+                       f"is laid in whole layers of spacing_m = {spacing:g} m; a spacing_m "
+                       "that divides the thickness keeps its mass")
+    return out
 
 
 def _schema(args) -> int:

@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from .case import Case, Grid
+from .case import Case, Grid, snow_masses
 from .checks import SimulationError, default_callbacks, nonfinite, obstacle_results
 from .diagnostics import (avalanche_snow, front_position, kinetic_energy, max_speed,
                           propagation_front)
@@ -461,6 +461,9 @@ class Simulation:
                 "snow_particles_now": self.state.snow,
                 "removed_particles": dict(p.removed_total),
                 "unconverged_solves": p.unconverged_solves,
+                # the scenario's release and cover (area x thickness x density) beside the
+                # particles laid for them
+                "defined": snow_masses(self.case, p.initial_moving, p.initial_erodible),
             },
             "final": {"front_m": self.propagation(), "leading_edge_m": self.front(),
                       "max_speed_m_s": max_speed(self.state),

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..case import Case, Grid, Raster
+from ..case import Case, Grid, Raster, snow_masses
 from ..geometry import profile_cover_2d, rotated_block, thin_out, wall_layout
 from ..model import MPSModel
 from ..params import declarations, scenario_key
@@ -27,7 +27,8 @@ from .ground import ChuteGround, DemGround
 from .obstacles import BUILDERS, PLACED_ON_CHUTE, chute_bodies, check_apart, overlaps, place
 from .paths import resolve_path
 from .terrain import check_crs
-from .resources import BYTES_PER_PARTICLE, available_memory, check_memory, read_terrain_dem
+from .resources import (BYTES_PER_PARTICLE, available_memory, check_memory, defined_snow,
+                        read_terrain_dem)
 from .schema import Scenario
 
 
@@ -88,13 +89,22 @@ def resolved(sc: Scenario, base_dir: Path | None) -> dict:
 
 
 def build_case(sc: Scenario, base_dir: Path | None = None) -> Case:
-    """The case of a scenario; first makes sure it fits in memory (scenario/resources.py)."""
+    """The case of a scenario; first makes sure it fits in memory (scenario/resources.py).
+    The case carries the snow as the scenario defines it (``Case.defined_snow``), so that a
+    thickness the particles round to whole layers shows beside the particles' mass."""
     dem = read_terrain_dem(sc, base_dir) if sc.terrain.type == "dem" else None
     check_memory(sc, base_dir, dem)
     if dem is not None:
-        return _build_dem_case(sc, base_dir, dem)
-    if sc.terrain.type == "tank":
-        return _build_tank_case(sc)
+        case = _build_dem_case(sc, base_dir, dem)
+    elif sc.terrain.type == "tank":
+        case = _build_tank_case(sc)
+    else:
+        case = _build_chute_case(sc, base_dir)
+    case.defined_snow = defined_snow(sc, base_dir, dem)
+    return case
+
+
+def _build_chute_case(sc: Scenario, base_dir: Path | None) -> Case:
     if any(r.type == "block" for r in sc.release):
         raise ScenarioError("release: a block release belongs in a tank (terrain.type = "
                             "\"tank\"); on a chute use type = \"box\"")
@@ -118,9 +128,11 @@ def build_case(sc: Scenario, base_dir: Path | None = None) -> Case:
     names = []
     placed = []  # walls and meshes, with their bodies (obstacles.place)
     for k, o in enumerate(sc.obstacles):
+        if dim == 2:  # the x-z strip is one particle wide: every obstacle would span it
+            raise ScenarioError(f"obstacles.{k} ({o.name}): {o.type} obstacles need dim = 3 "
+                                "(in 2D the strip is one particle wide, so stakes or a notched "
+                                "board would be a solid wall across the flow)")
         if o.type in PLACED_ON_CHUTE:
-            if dim == 2:
-                raise ScenarioError(f"obstacles.{k} ({o.name}): {o.type} obstacles need dim = 3")
             placed.append(place(o, k, ChuteGround(width, x1, x_end, l0), l0, inner, layers,
                                 base_dir))
             p, kd, dp = placed[-1].points, placed[-1].kind, placed[-1].depth
@@ -411,6 +423,7 @@ def summary(case: Case) -> dict:
                 obstacles=per_obstacle,
                 snow_mass_kg=float((s.count(Kind.MOVING) + s.count(Kind.ERODIBLE))
                                    * case.model.particle_mass),
+                masses=snow_masses(case, s.count(Kind.MOVING), s.count(Kind.ERODIBLE)),
                 estimated_memory_MiB=round(s.size * BYTES_PER_PARTICLE / 2**20, 1),
                 available_memory_MiB=round(available_memory() / 2**20, 1),
                 end_time_s=case.end_time, spacing_m=case.model.spacing)

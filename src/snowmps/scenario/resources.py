@@ -52,14 +52,20 @@ def _dem_area(sc: Scenario, dem) -> float:
     return (xmax - xmin) * (ymax - ymin) * (mean if np.isfinite(mean) else 1.0)
 
 
-def _release_volume(sc: Scenario, base_dir: Path | None) -> float:
-    """Snow volume (m^3; m^2 in 2D) of the release areas, thicknesses in whole layers."""
+def whole_layers(thickness: float, l0: float) -> float:
+    """A thickness as the particles lay it: whole layers of l0, at least one."""
+    return max(1.0, np.floor(thickness / l0 + 0.5)) * l0
+
+
+def _release_volume(sc: Scenario, base_dir: Path | None, layered: bool = True) -> float:
+    """Snow volume (m^3; m^2 in 2D) of the release areas, thicknesses in whole layers (as the
+    particles lay them) or, with ``layered=False``, as the scenario gives them."""
     from .terrain import TerrainError, read_polygons
 
     l0, t, total = sc.spacing_m, sc.terrain, 0.0
 
-    def layered(thickness):
-        return max(1.0, np.floor(thickness / l0 + 0.5)) * l0
+    def thick(thickness):
+        return whole_layers(thickness, l0) if layered else thickness
 
     for k, r in enumerate(sc.release):
         if r.type == "block":
@@ -67,10 +73,10 @@ def _release_volume(sc: Scenario, base_dir: Path | None) -> float:
             total += ext[0] * ext[2] * (ext[1] if sc.dim == 3 else 1.0)
         elif r.type == "box":
             w = 1.0 if sc.dim == 2 else (r.width_m or t.width_m)
-            total += r.length_m * w * layered(r.thickness_m)
+            total += r.length_m * w * thick(r.thickness_m)
         elif r.coordinates_m:
             total += (_polygon_area(np.asarray(r.coordinates_m, float))
-                      * layered(r.thickness_m or 0))
+                      * thick(r.thickness_m or 0))
         else:
             try:
                 polys = read_polygons(resolve_path(r.path, base_dir, f"release.{k}.path"),
@@ -78,8 +84,8 @@ def _release_volume(sc: Scenario, base_dir: Path | None) -> float:
             except TerrainError as e:
                 raise ScenarioError(str(e)) from None
             for poly, attr in polys:
-                total += _polygon_area(np.asarray(poly, float)) * layered(r.thickness_m
-                                                                          or attr or 0)
+                total += _polygon_area(np.asarray(poly, float)) * thick(r.thickness_m
+                                                                        or attr or 0)
     return total
 
 
@@ -147,6 +153,42 @@ def _cover_polygon_area(sc: Scenario, base_dir: Path | None) -> float | None:
     return sum(_polygon_area(np.asarray(p, float)) for p, _ in polys)
 
 
+def _cover_area(sc: Scenario, base_dir: Path | None, dem=None) -> float:
+    """Bed area (m^2; m in 2D) the cover lies on: the chute's bed (its length along the
+    profile, less the end walls), or the DEM's surface inside the extent, the cover's x range
+    and (at most) its polygons; 0 without a cover or in a tank."""
+    from .chute import chute_profile
+
+    t, dim = sc.terrain, sc.dim
+    if sc.cover is None or t.type == "tank":
+        return 0.0
+    if t.type == "dem":
+        if dem is None:
+            dem = read_terrain_dem(sc, base_dir)
+        area = _dem_area(sc, dem)
+        xmin, xmax = t.extent_m[:2]
+        lo, hi = max(xmin, sc.cover.from_x_m), min(xmax, sc.cover.to_x_m)
+        cover_area = area * max(hi - lo, 0.0) / (xmax - xmin)
+        polygons = _cover_polygon_area(sc, base_dir)
+        if polygons is not None:  # inside the polygons and the extent, at most
+            cover_area = min(cover_area, polygons * area / ((xmax - xmin)
+                                                            * (t.extent_m[3] - t.extent_m[2])))
+        return cover_area
+    xs, zs = chute_profile(t.slope_deg, t.slope_length_m, t.runout_length_m,
+                           t.side_wall_height_m)
+    bed = float(np.hypot(np.diff(xs), np.diff(zs)).sum()) - 2 * t.side_wall_height_m
+    return bed * (1.0 if dim == 2 else t.width_m)
+
+
+def defined_snow(sc: Scenario, base_dir: Path | None = None, dem=None) -> dict:
+    """The snow as the scenario defines it, area x thickness (m^3; m^2 per metre in 2D), before
+    the particles round each thickness to whole layers of l0: ``release`` and ``cover``
+    (estimates for the cover, as for the particle count: its bed area from the profile or the
+    DEM's surface)."""
+    cover = 0.0 if sc.cover is None else _cover_area(sc, base_dir, dem) * sc.cover.thickness_m
+    return dict(release=_release_volume(sc, base_dir, layered=False), cover=cover)
+
+
 def estimate_particles(sc: Scenario, base_dir: Path | None = None, dem=None) -> dict:
     """Estimated particle counts per group (snow, cover, walls) and in all; ``dem``: the
     terrain's DEM if already read (read_terrain_dem), else it is read here."""
@@ -162,21 +204,10 @@ def estimate_particles(sc: Scenario, base_dir: Path | None = None, dem=None) -> 
         else:
             walls = layers * ((t.length_m + 2 * layers * l0) * w
                               + 2 * t.height_m * (t.length_m + w)) / l0 ** 2
-        cover_area = 0.0
     elif t.type == "dem":
         if dem is None:
             dem = read_terrain_dem(sc, base_dir)
-        area = _dem_area(sc, dem)
-        walls = layers * area / l0 ** 2
-        cover_area = area
-        if sc.cover is not None:
-            xmin, xmax = t.extent_m[:2]
-            lo, hi = max(xmin, sc.cover.from_x_m), min(xmax, sc.cover.to_x_m)
-            cover_area = area * max(hi - lo, 0.0) / (xmax - xmin)
-            polygons = _cover_polygon_area(sc, base_dir)
-            if polygons is not None:  # inside the polygons and the extent, at most
-                cover_area = min(cover_area, polygons * area / ((xmax - xmin)
-                                                                * (t.extent_m[3] - t.extent_m[2])))
+        walls = layers * _dem_area(sc, dem) / l0 ** 2
     else:
         xs, zs = chute_profile(t.slope_deg, t.slope_length_m, t.runout_length_m,
                                t.side_wall_height_m)
@@ -187,13 +218,10 @@ def estimate_particles(sc: Scenario, base_dir: Path | None = None, dem=None) -> 
             # the bed reaches under the side walls, which stand layers * l0 thick
             bed = t.width_m + 2 * layers * l0
             walls = layers * path * (bed + 2 * t.side_wall_height_m) / l0 ** 2
-        cover_area = 0.0
-        if sc.cover is not None:
-            bed = path - 2 * t.side_wall_height_m
-            cover_area = bed * (1.0 if dim == 2 else t.width_m)
     cover = 0.0
     if sc.cover is not None:  # whole layers, at least one
-        cover = cover_area * max(1.0, np.floor(sc.cover.thickness_m / l0 + 0.5)) / l0 ** (dim - 1)
+        cover = (_cover_area(sc, base_dir, dem) * whole_layers(sc.cover.thickness_m, l0)
+                 / l0 ** dim)
     snow = _release_volume(sc, base_dir) / l0 ** dim
     solids = sum(_obstacle_volume(o, k, sc, base_dir, layers, dem)
                  for k, o in enumerate(sc.obstacles)) / l0 ** dim
