@@ -375,11 +375,11 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     args = _parser().parse_args(argv)
     args.command_line = ["snowmps", *argv]
-    from .ensemble.cli import ensemble
+    from .ensemble.cli import calibrate, ensemble
 
     handlers = {"run": _run, "validate": _validate, "cases": _cases, "plot": _plot,
                 "check": _check, "schema": _schema, "resume": _resume, "compare": _compare,
-                "report": _report, "ensemble": ensemble}
+                "report": _report, "ensemble": ensemble, "calibrate": calibrate}
     try:
         return handlers[args.command](args)
     except (UsageError, ValueError) as e:

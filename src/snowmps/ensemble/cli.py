@@ -8,7 +8,7 @@ import json
 import sys
 from pathlib import Path
 
-from ..usage import UsageError, check_writable, count
+from ..usage import UsageError, check_writable, count, positive
 
 
 def add_parsers(sub) -> None:
@@ -25,6 +25,23 @@ def add_parsers(sub) -> None:
     e.add_argument("--threads", type=count("--threads"),
                    help="numba threads per member (default: cores // worker processes)")
     e.add_argument("--quiet", action="store_true", help="no progress lines")
+
+    c = sub.add_parser("calibrate", help="fit a scenario's unknown parameters to an observed "
+                                         "propagation curve by an ensemble over a grid")
+    c.add_argument("scenario", help="scenario file (.toml) or built-in scenario")
+    c.add_argument("--observed", type=Path, required=True,
+                   help="CSV with the columns time_s and front_m (the propagation distance)")
+    c.add_argument("--vary", action="append", required=True, metavar="NAME=LO:HI[:N]",
+                   help="a parameter's range and number of values (default 3); NAME a key of "
+                        "[snow] (friction_angle_deg) or a dotted scenario path; repeatable")
+    c.add_argument("--spacing", type=positive("--spacing"),
+                   help="spacing_m of every member (default: the scenario's)")
+    c.add_argument("--out", type=Path, help="output folder (default runs/calibrate/NAME)")
+    c.add_argument("--workers", type=count("--workers"),
+                   help="worker processes of the local cluster (default: one per core)")
+    c.add_argument("--threads", type=count("--threads"),
+                   help="numba threads per member (default: cores // worker processes)")
+    c.add_argument("--quiet", action="store_true", help="no progress lines")
 
 
 def ensemble(args) -> int:
@@ -48,6 +65,27 @@ def ensemble(args) -> int:
     aggregate(out)
     print(report(out))
     return 3 if rec["counts"]["failed"] else 0
+
+
+def calibrate(args) -> int:
+    """``snowmps calibrate SCENARIO --observed FRONT.csv --vary NAME=LO:HI[:N] ...``."""
+    from .calibrate import calibrate as fit, parse_vary
+
+    axes = [parse_vary(v) for v in args.vary]
+    fields = [a.field for a in axes]
+    if len(set(fields)) < len(fields):
+        raise UsageError(f"--vary: a parameter is given twice ({', '.join(fields)})")
+    out = args.out or Path("runs") / "calibrate" / Path(args.scenario).stem
+    check_writable(out)
+    sets = {} if args.spacing is None else {"spacing_m": args.spacing}
+    result = fit(args.scenario, args.observed, axes, out, sets=sets, workers=args.workers,
+                 threads=args.threads, log=(lambda line: None) if args.quiet else None)
+    best = ", ".join(f"{k} = {v:g} (grid step {result['grid_step'][k]:g})"
+                     for k, v in result["best"].items())
+    print(f"best fit of {result['fitted']} members: {best}; misfit {result['misfit_m']:.4g} m "
+          f"RMS; {out}/calibration.csv, calibration.json, calibration.png", file=sys.stderr)
+    print(json.dumps(result))
+    return 0
 
 
 def report_command(args) -> int:
