@@ -17,7 +17,7 @@ LAYERS = [
     ("core", ["state", "operators", "neighbors", "geometry", "physics", "solvers", "settings",
               "model", "walls"]),
     ("step", ["timestep", "stages"]),
-    ("case", ["case", "diagnostics"]),
+    ("case", ["case", "diagnostics", "validity"]),
     ("build", ["scenario", "cases"]),
     ("output", ["output", "checks"]),
     ("run", ["simulation"]),

@@ -262,3 +262,21 @@ def test_obstacles_in_2d_are_refused_in_one_line():
                                                 r"dim = 3 \(in 2D the strip") as e:
             build_case(sc)
         assert "\n" not in str(e.value)
+
+
+def test_settings_outside_what_was_validated_are_named():
+    from snowmps.validity import outside_validated
+
+    # the quick start: a 0.1 m block at l0 = 2 cm is 5 layers; at 1 cm (the paper's) 10
+    quick = build_case(load_scenario("lab-slope-only").model_copy(update={"spacing_m": 0.02}))
+    (line,) = outside_validated(quick)
+    assert line.startswith("the thinnest release is 5 particle layers thick (l0 = 0.02 m)")
+    paper = build_case(load_scenario("lab-slope-only"))
+    assert outside_validated(paper) == []
+    # the water surge runs at its validated Courant 0.025; at the engine's 0.2 it is named
+    water = load_scenario("water-dam-break")
+    assert outside_validated(build_case(water)) == []
+    fast = water.model_copy(update={"numerics": water.numerics.model_copy(
+        update={"courant": 0.2})})
+    assert [line.split(":")[0] for line in outside_validated(build_case(fast))] == [
+        "courant = 0.2"]

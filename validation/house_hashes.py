@@ -45,8 +45,8 @@ def _cases():
         return make
 
     return {
-        "dam-break-2d": (lambda: build("dam-break", dim=2, spacing=0.01), 0.05),
-        "dam-break-3d": (lambda: build("dam-break", dim=3, spacing=0.04), 0.1),
+        "dam-break-2d": (lambda: build("dam-break", dim=2, spacing=0.01, courant=0.2), 0.05),
+        "dam-break-3d": (lambda: build("dam-break", dim=3, spacing=0.04, courant=0.2), 0.1),
         "hydrostatic-2d": (lambda: build("hydrostatic", dim=2, spacing=0.02), 0.075),
         "snow-block-3d": (lambda: build("snow-block", dim=3, spacing=0.02), 0.075),
         "lab-chute-3d": (scenario("lab-slope-only", spacing_m=0.04), 0.1),

@@ -66,7 +66,8 @@ class Case:
     stop_at_rest: float | None = None
     rest_fraction: float = 1e-3
     # the snow as the scenario defines it, area x thickness (m^3; m^2 in 2D): "release" and
-    # "cover" (scenario/resources.defined_snow); None for cases built in Python
+    # "cover", and "thinnest_release_m" (scenario/resources.defined_snow); None for cases
+    # built in Python
     defined_snow: dict | None = None
     # the named obstacles; a particle's ``tag`` is the index of its obstacle here
     obstacles: tuple = ()

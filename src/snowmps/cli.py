@@ -167,6 +167,10 @@ def _run(args) -> int:
     masses = snow_masses(case, case.state.count(Kind.MOVING), case.state.count(Kind.ERODIBLE))
     for line in mass_warnings(masses, case.model.spacing):
         print(f"snowmps: {line}", file=sys.stderr)
+    from .validity import outside_validated
+
+    for line in outside_validated(case):
+        print(f"snowmps: outside what was validated: {line}", file=sys.stderr)
     return _finish(sim, out, args)
 
 
@@ -267,6 +271,8 @@ def _check(args) -> int:
           f"{s['available_memory_MiB']:,} MiB available")
     for line in mass_warnings(s["masses"], case.model.spacing):
         print(f"{args.scenario}: {line}")
+    for line in s["outside_validated"]:
+        print(f"{args.scenario}: outside what was validated: {line}")
     print(json.dumps(s))
     return 0
 

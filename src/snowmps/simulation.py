@@ -29,6 +29,7 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from .case import Case, Grid, snow_masses
+from .validity import outside_validated
 from .checks import SimulationError, default_callbacks, nonfinite, obstacle_results
 from .diagnostics import (avalanche_snow, front_position, kinetic_energy, max_speed,
                           propagation_front)
@@ -470,6 +471,8 @@ class Simulation:
                       "kinetic_energy_J": kinetic_energy(self.state, m.particle_mass)},
             "results": {"runout_m": p.max_front, "peak_speed_m_s": p.peak_speed},
             "obstacles": obstacle_results(self),
+            # settings beyond what the validations checked (validity.py)
+            "outside_validated": outside_validated(self.case),
             "rasters": self.rasters,
             "neighbor_builds": self.work.builds,
             "preconditioner_setups": self.work.solver.setups,

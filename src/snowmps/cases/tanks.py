@@ -112,6 +112,7 @@ def hydrostatic(dim: int = 2, spacing: float = 0.02, height: float = 0.5, width:
 
 
 DAM_BREAK_A = 0.2  # m: column width a (height 2a); see docs/cases.md
+SURGE_COURANT = 0.025  # the dam break's default Courant number (validity.WATER_COURANT)
 
 
 def dam_break(dim: int = 2, spacing: float = 0.01, a: float = DAM_BREAK_A,
@@ -132,7 +133,11 @@ def dam_break(dim: int = 2, spacing: float = 0.01, a: float = DAM_BREAK_A,
                  MIN_TANK_LAYERS if dim == 3 else 1)
     if periodic_span:
         model_options = {"periodic_length": (0.0, width, 0.0), **model_options}
-    model = MPSModel(dim=dim, spacing=spacing, **{**WATER, **model_options})
+    # the surge's own default step: Courant 0.025, at which dam-break-2d is validated (the
+    # engine's 0.2 puts the front 14-18 % ahead of Martin & Moyce at a/20-a/40;
+    # docs/validation.md, "Accuracy at the defaults")
+    model = MPSModel(dim=dim, spacing=spacing,
+                     **{**WATER, "courant": SURGE_COURANT, **model_options})
     inner, layers = wall_layout(model.discretisation)
     length = snap(tank_length_factor * a, spacing, "tank length")
     tank_height = snap(2.5 * a, spacing, "tank height")

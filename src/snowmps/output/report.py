@@ -96,7 +96,8 @@ def write_report(run: Path, make_figures: bool = True) -> Path:
         ("steps", _fmt(summary.get("steps"))),
         ("wall time", _fmt(summary.get("wall_seconds"), "s")),
         ("snowmps", summary.get("versions", {}).get("snowmps")),
-    ]
+    ] + [("outside what was validated", line)
+         for line in summary.get("outside_validated") or []]
     numbers = [
         ("runout (largest propagation distance, 99th percentile of the snow)",
          _fmt(results.get("runout_m"), "m")),

@@ -19,6 +19,7 @@ from ..params import declarations, scenario_key
 from ..physics.erosion import ErosionDeposition
 from ..physics.rheology import Rheology
 from ..settings import numerics_options
+from ..validity import outside_validated
 from ..walls import geometry as wall_geometry, prepare_state
 from ..state import Kind, ParticleState
 from .chute import _across, chute_geometry, chute_profile, chute_walls
@@ -424,6 +425,7 @@ def summary(case: Case) -> dict:
                 snow_mass_kg=float((s.count(Kind.MOVING) + s.count(Kind.ERODIBLE))
                                    * case.model.particle_mass),
                 masses=snow_masses(case, s.count(Kind.MOVING), s.count(Kind.ERODIBLE)),
+                outside_validated=outside_validated(case),
                 estimated_memory_MiB=round(s.size * BYTES_PER_PARTICLE / 2**20, 1),
                 available_memory_MiB=round(available_memory() / 2**20, 1),
                 end_time_s=case.end_time, spacing_m=case.model.spacing)

@@ -184,9 +184,27 @@ def defined_snow(sc: Scenario, base_dir: Path | None = None, dem=None) -> dict:
     """The snow as the scenario defines it, area x thickness (m^3; m^2 per metre in 2D), before
     the particles round each thickness to whole layers of l0: ``release`` and ``cover``
     (estimates for the cover, as for the particle count: its bed area from the profile or the
-    DEM's surface)."""
+    DEM's surface), and the thinnest release's thickness (m, ``thinnest_release_m``)."""
     cover = 0.0 if sc.cover is None else _cover_area(sc, base_dir, dem) * sc.cover.thickness_m
-    return dict(release=_release_volume(sc, base_dir, layered=False), cover=cover)
+    return dict(release=_release_volume(sc, base_dir, layered=False), cover=cover,
+                thinnest_release_m=_thinnest_release(sc, base_dir))
+
+
+def _thinnest_release(sc: Scenario, base_dir: Path | None) -> float | None:
+    """The smallest thickness (m) among the release areas (a block: its height)."""
+    from .terrain import read_polygons
+
+    found = []
+    for k, r in enumerate(sc.release):
+        if r.type == "block":
+            found.append(r.hi_m[2] - r.lo_m[2])
+        elif r.thickness_m is not None:
+            found.append(r.thickness_m)
+        elif r.path is not None:  # the file's thickness attributes (read by the estimate)
+            polys = read_polygons(resolve_path(r.path, base_dir, f"release.{k}.path"),
+                                  f"release.{k}.path")
+            found += [attr for _, attr in polys if attr]
+    return float(min(found)) if found else None
 
 
 def estimate_particles(sc: Scenario, base_dir: Path | None = None, dem=None) -> dict:
