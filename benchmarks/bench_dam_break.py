@@ -62,6 +62,9 @@ def measure(target: int, steps: int, warmup: int, options: dict, advance_to: flo
     from snowmps.diagnostics import max_speed
     from snowmps.timestep import STAGES, Workspace, step
 
+    # the engine's Courant 0.2, as in every figure of docs/performance.md (the case's own
+    # default became 0.025 on 2026-12-22: its validated step)
+    options = {"courant": 0.2, **options}
     if span_spacing is None:
         sp = spacing_for(target)
         case = dam_break(dim=3, spacing=sp, **options)

@@ -9,7 +9,7 @@ from snowmps.simulation import Simulation
 def _final_state():
     # l0 = 0.01 m: about 1,200 unknowns, enough for pyamg to build a coarse level (below
     # max_coarse = 500 there is no hierarchy and nothing random)
-    case = dam_break(dim=2, spacing=0.01, end_time=0.15)
+    case = dam_break(dim=2, spacing=0.01, end_time=0.15, courant=0.2)  # 0.2: fewer steps
     Simulation(case, None, progress=False).run()
     s = case.state
     order = np.argsort(s.particle_id)

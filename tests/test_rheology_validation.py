@@ -58,7 +58,8 @@ def test_bingham_analytic_profile():
 
 
 def _front_after(steps, **options):
-    case = dam_break(dim=2, spacing=0.02, **options)
+    # at the engine's Courant 0.2 (the case's own default is 0.025): 150 steps reach the surge
+    case = dam_break(dim=2, spacing=0.02, **{"courant": 0.2, **options})
     sim = Simulation(case, None, progress=False, end_time=10.0)
     done = []
 

@@ -65,7 +65,7 @@ def test_cli_reports_a_failed_run_in_one_line(tmp_path, capsys, monkeypatch):
 def test_energy_growth_without_a_source_stops_the_run(tmp_path):
     from snowmps.cases import build
 
-    case = build("dam-break", dim=2, spacing=0.02, end_time=0.3)
+    case = build("dam-break", dim=2, spacing=0.02, end_time=0.3, courant=0.2)
 
     def kick(sim, info):  # an energy source the physics does not have
         if sim.steps == 30:
@@ -75,7 +75,7 @@ def test_energy_growth_without_a_source_stops_the_run(tmp_path):
     with pytest.raises(SimulationError, match="energy grew without a source at step 31"):
         sim.run()
     # the same run without the kick: E_k - W_g only falls (the check's premise)
-    case = build("dam-break", dim=2, spacing=0.02, end_time=0.3)
+    case = build("dam-break", dim=2, spacing=0.02, end_time=0.3, courant=0.2)
     sim = Simulation(case, tmp_path / "ok", progress=False, write_snapshots=False)
     sim.run()
     ts = read_timeseries(tmp_path / "ok" / "timeseries.csv")
