@@ -16,7 +16,8 @@ L0 = 0.01
 TAN_PHI = np.tan(np.radians(24.0))
 
 
-def _bed_with_particle(slope_deg, particle_kind, speed, mobilised=True, neighbour_speed=None):
+def _bed_with_particle(slope_deg, particle_kind, speed, mobilised=True, neighbour_speed=None,
+                       pressure=50.0, cohesion=0.0, as_printed=False):
     """A fixed bed lattice (3 layers) with one particle of ``particle_kind`` resting on it,
     gravity tilted by ``slope_deg`` relative to the bed normal (bed frame)."""
     bed = lattice_block([0, 0, -3 * L0], [11 * L0, 0, 0], L0, 2)
@@ -35,11 +36,11 @@ def _bed_with_particle(slope_deg, particle_kind, speed, mobilised=True, neighbou
     ip, ix = build_neighbor_csr(pos, 3.4 * L0)
     a = np.radians(slope_deg)
     down = np.array([np.sin(a), 0.0, -np.cos(a)])
-    pressure = np.full(len(pos), 50.0)
+    pressure = np.full(len(pos), pressure)
     mob = np.full(len(pos), mobilised)
     return transitions(pos, vel, kind, pressure, mob, ip, ix, down, 2.1 * L0, 1.5 * L0,
-                       np.cos(np.radians(60.0)), 0.0, TAN_PHI, 0.5, 0.1, 9.81, None, None,
-                       None), len(bed)
+                       np.cos(np.radians(60.0)), cohesion, TAN_PHI, 0.5, 0.1, 9.81, None, None,
+                       None, as_printed), len(bed)
 
 
 @pytest.mark.parametrize("slope, speed, mobilised, expected", [
@@ -64,6 +65,34 @@ def test_erosion_conditions(slope, flow_speed, expected):
     (deposit, erode), i = _bed_with_particle(slope, Kind.ERODIBLE, 0.0,
                                              neighbour_speed=flow_speed)
     assert erode[i] == expected
+
+
+@pytest.mark.parametrize("kind, pressure, cohesion, speed, deposits, erodes", [
+    # c = 0: p <= p tan(phi) only where p = 0, so only free-surface snow deposits ...
+    (Kind.MOVING, 0.0, 0.0, 0.1, True, False),
+    (Kind.MOVING, 50.0, 0.0, 0.1, False, False),
+    # ... and every loaded erodible particle erodes, whatever the slope or the snow above it
+    (Kind.ERODIBLE, 50.0, 0.0, 0.0, False, True),
+    # c = 100 Pa: 50 Pa <= 100 + 50 tan(phi); slow snow deposits, unsupported and unflowed too
+    (Kind.MOVING, 50.0, 100.0, 0.1, True, False),
+    (Kind.MOVING, 50.0, 100.0, 0.8, False, False),   # too fast
+    (Kind.ERODIBLE, 50.0, 100.0, 0.0, False, False),
+    (Kind.ERODIBLE, 300.0, 100.0, 0.0, False, True),  # 300 (1 - tan 24 deg) = 166 > 100
+])
+def test_eq23_as_printed(kind, pressure, cohesion, speed, deposits, erodes):
+    """rule = "paper": p against tau0 = c + p tan(phi) alone, on a flat bed and at 35 deg alike."""
+    for slope in (0.0, 35.0):
+        (deposit, erode), i = _bed_with_particle(slope, kind, speed, mobilised=False,
+                                                 neighbour_speed=None if kind == Kind.MOVING
+                                                 else 0.0, pressure=pressure,
+                                                 cohesion=cohesion, as_printed=True)
+        assert (deposit[i], erode[i]) == (deposits, erodes)
+
+
+def test_erosion_rule_is_a_named_choice():
+    assert ErosionDeposition().rule == "supported"
+    with pytest.raises(ValueError, match=r"^rule must be one of 'paper', 'supported'"):
+        ErosionDeposition(rule="printed")
 
 
 def test_parameters_are_checked():

@@ -116,14 +116,15 @@ def covered_slope(dim: int = 2, spacing: float = 0.005, snow_depth: float = 0.05
                   cover_thickness: float = 0.03, slope_deg: float = 35.0,
                   density: float = 200.0, viscosity: float = 4.0,
                   adhesive_force: float = 0.0, friction_angle_deg: float = 24.0,
-                  end_time: float = 1.0, rheology: str = "bingham", **model_options) -> Case:
+                  end_time: float = 1.0, rheology: str = "bingham", erosion_rule: str = "supported",
+                  **model_options) -> Case:
     """A snow layer ``snow_depth`` m deep over an erodible cover ``cover_thickness`` m thick on
-    an infinite slope (periodic along it), erosion-deposition on (Eq. 23). The cover has the
-    snow's strength (c, phi)."""
+    an infinite slope (periodic along it), erosion-deposition on (Eq. 23, read as
+    ``erosion_rule``: physics/erosion.py). The cover has the snow's strength (c, phi)."""
     from ..physics.erosion import ErosionDeposition
 
     kw = dict(model_options)
-    kw.setdefault("erosion", ErosionDeposition(enabled=True))
+    kw.setdefault("erosion", ErosionDeposition(enabled=True, rule=erosion_rule))
     case = slope_layer(dim=dim, spacing=spacing, depth=snow_depth + cover_thickness,
                        slope_deg=slope_deg, density=density, viscosity=viscosity,
                        adhesive_force=adhesive_force, friction_angle_deg=friction_angle_deg,

@@ -82,14 +82,15 @@ def slope_runout(spacing: float = 0.01, slope_deg: float = 35.0, slope_length: f
                  block_height: float = 0.1, rheology: str = "bingham_dilatant",
                  erosion: bool = True, cover_thickness: float = 0.0,
                  cover_x_range: tuple | None = None, end_time: float = 4.0,
-                 **model_options) -> Case:
+                 erosion_rule: str = "supported", **model_options) -> Case:
     """2D: a snow block released at the top of a slope that ends in a flat runout.
 
     The bed is a polyline (vertical back wall, slope of ``slope_length`` m along the slope,
     flat runout, vertical end wall) with wall layers normal to it
     (:func:`snowmps.geometry.profile_bed_2d`); gravity is vertical. ``rheology`` and
     ``erosion`` select the paper's two models: "bingham" without erosion-deposition (the
-    Bingham-only model) or "bingham_dilatant" with it (the improved model, Figs. 9-10).
+    Bingham-only model) or "bingham_dilatant" with it (the improved model, Figs. 9-10);
+    ``erosion_rule`` is Eq. 23's reading (physics/erosion.py).
     ``cover_thickness`` (m, normal to the bed) lays an erodible cover on the slope and the
     runout (only where ``cover_x_range[0] <= x < cover_x_range[1]`` if given; the block
     then starts on top of the cover).
@@ -100,7 +101,7 @@ def slope_runout(spacing: float = 0.01, slope_deg: float = 35.0, slope_length: f
     kw = dict(model_options)
     kw.setdefault("rheology", Rheology(rheology, adhesive_force=SNOW["adhesive_force"],
                                        friction_angle_deg=SNOW["friction_angle_deg"]))
-    kw.setdefault("erosion", ErosionDeposition(enabled=erosion))
+    kw.setdefault("erosion", ErosionDeposition(enabled=erosion, rule=erosion_rule))
     model = MPSModel(dim=2, spacing=spacing, density=SNOW["density"],
                      kinematic_viscosity=SNOW["viscosity"] / SNOW["density"],
                      gravity=(0.0, 0.0, -9.81), **kw)

@@ -39,6 +39,12 @@ deposition  a moving particle deposits when
               (``ParticleState.mobilised``), so snow that is merely slow at the moment of
               release does not freeze in place.
 
+``rule = "paper"`` (``[erosion] rule``) is Eq. 23 as printed instead, for comparison: a moving
+particle deposits when |u| < ``deposition_speed`` and p <= tau0, an erodible particle erodes
+when p > tau0, tau0 = c + p tan(phi) from its solved pressure p; no support, contact, flowing
+history, bed slope or minimum load (docs/erosion.md gives what each rule does on the
+validations).
+
 The local slope theta comes from the bed direction b = sum_k w(r_ik) (r_k - r_i) / r_ik^2 over
 the fixed neighbours k (walls and erodible particles) within r_e: cos(theta) = b.g / (|b| |g|).
 """
@@ -55,6 +61,8 @@ from ..operators import displacement
 from ..params import Settings, flag, param
 from ..state import Kind
 
+RULES = ("paper", "supported")  # Eq. 23 as printed; the reading above (the default)
+
 MOVING = int(Kind.MOVING)  # plain ints: compile-time constants in the kernel
 INNER_WALL = int(Kind.INNER_WALL)
 ERODIBLE = int(Kind.ERODIBLE)
@@ -65,6 +73,10 @@ class ErosionDeposition(Settings):
     """The switch and thresholds of Eq. 23 (the strength comes from the rheology's c, phi)."""
 
     enabled: bool = flag(False, "false: the paper's model without erosion-deposition")
+    rule: str = param("supported", "'supported': Mohr-Coulomb load with support, contact and "
+                      "flowing history (docs/erosion.md); 'paper': Eq. 23 as printed, p > tau0 "
+                      "erodes, p <= tau0 below the deposition speed deposits",
+                      choices=RULES)
     deposition_speed: float = param(0.5, "Eq. 23's speed below which snow deposits", unit="m/s",
                                     lo=0.0, lo_open=True, key="deposition_speed_m_s")
     erosion_speed: float = param(0.1, "speed of the snow in contact needed to erode",
@@ -107,7 +119,7 @@ def _slope_tangent(position, kind, indptr, indices, i, down, re, period, wall_be
 @nb.njit(parallel=True, cache=True)
 def transitions(position, velocity, kind, pressure, mobilised, indptr, indices, down, re,
                 contact, cos_cone, cohesion, tan_phi, deposition_speed, erosion_speed, min_load,
-                period, wall_support, wall_bed):
+                period, wall_support, wall_bed, as_printed):
     """Masks (deposit, erode) of Eq. 23 for this step (see the module docstring).
 
     ``down`` is the unit vector of gravity, ``re`` the radius for the bed direction (m),
@@ -115,7 +127,8 @@ def transitions(position, velocity, kind, pressure, mobilised, indptr, indices, 
     ``min_load`` the smallest load p counted (Pa): rho |g| l0 / 2, the weight of half a
     particle layer, which a free-surface particle's Dirichlet p = 0 leaves out.
     ``wall_support`` (bool) and ``wall_bed`` ((n, 3), sum w r / r^2): what the surface walls
-    add to the support and to the bed direction (walls/surface.py); None: particle walls."""
+    add to the support and to the bed direction (walls/surface.py); None: particle walls.
+    ``as_printed``: Eq. 23 as printed (``rule = "paper"``), p against c + p tan(phi) alone."""
     n = position.shape[0]
     deposit = np.zeros(n, dtype=np.bool_)
     erode = np.zeros(n, dtype=np.bool_)
@@ -123,6 +136,15 @@ def transitions(position, velocity, kind, pressure, mobilised, indptr, indices, 
     e2 = erosion_speed * erosion_speed
     for i in nb.prange(n):
         k = kind[i]
+        if as_printed:
+            p = pressure[i]
+            strong = p <= cohesion + p * tan_phi
+            if k == MOVING:
+                speed2 = velocity[i, 0] ** 2 + velocity[i, 1] ** 2 + velocity[i, 2] ** 2
+                deposit[i] = strong and speed2 < v2
+            elif k == ERODIBLE:
+                erode[i] = not strong
+            continue
         if k == MOVING:
             speed2 = velocity[i, 0] ** 2 + velocity[i, 1] ** 2 + velocity[i, 2] ** 2
             if not mobilised[i] or speed2 >= v2:

@@ -40,6 +40,6 @@ def erosion_deposition(state, model, nb, period, walls=None) -> tuple[int, int]:
                                  model.rheology.adhesive_force, model.rheology.tan_phi,
                                  e.deposition_speed, e.erosion_speed,
                                  0.5 * rho * float(np.linalg.norm(g)) * model.spacing,
-                                 period, support, bed)
+                                 period, support, bed, e.rule == "paper")
     apply_transitions(state, deposit, erode)
     return int(deposit.sum()), int(erode.sum())
