@@ -64,11 +64,17 @@ def test_snow_and_erosion_tables_come_from_the_rheology_and_eq23_declarations():
     from snowmps.physics.rheology import Rheology
 
     data = copy.deepcopy(BASE)
-    data["snow"].update(stress_growth_s=500.0, switching_shear_rate_1_s=5.0)
-    data["erosion"] = {"enabled": True, "support_cone_deg": 45.0}
+    data["snow"].update(stress_growth_s=500.0, switching_shear_rate_1_s=5.0,
+                        bed_friction="coulomb")
+    data["erosion"] = {"enabled": True, "support_cone_deg": 45.0, "rule": "paper"}
     m = build_model(parse_scenario(data, "t.toml"))
     assert (m.rheology.stress_growth, m.rheology.switching_shear_rate) == (500.0, 5.0)
-    assert m.erosion.support_cone_deg == 45.0
+    assert m.rheology.bed_friction == "coulomb"
+    assert (m.erosion.support_cone_deg, m.erosion.rule) == (45.0, "paper")
+    bad = copy.deepcopy(data)
+    bad["erosion"]["rule"] = "printed"
+    with pytest.raises(ScenarioError, match=r"erosion\.rule"):
+        parse_scenario(bad, "t.toml")
     with pytest.raises(ValueError, match=r"^support_cone_deg must be in \(0, 90\] degrees"):
         ErosionDeposition(support_cone_deg=0.0)
     with pytest.raises(ValueError, match=r"^friction_angle_deg must be in \[0, 90\) degrees"):

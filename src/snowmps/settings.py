@@ -146,7 +146,7 @@ class ViscousScheme(Settings):
 class TimeStepping(Settings):
     """The limits of the adaptive time step (MPSModel.stable_dt; docs/numerics.md)."""
 
-    courant: float = param(0.2, "|u|max dt / l0", lo=0.0, lo_open=True, hi=1.0)
+    courant: float = param(0.2, "u_max dt / l0", lo=0.0, lo_open=True, hi=1.0)
     gravity_courant: float = param(0.03, "C_g in dt <= C_g sqrt(l0 / |g|)", lo=0.0,
                                    lo_open=True, hi=1.0)
     diffusion_number: float = param(0.1, "D in dt <= D l0^2 / nu while the viscous term is "

@@ -152,18 +152,26 @@ def bed_normals(position, indptr, indices, moving, re, period, gravity, wall_g=N
     return normal
 
 
-def overburden_pressure(position, indptr, indices, moving, snow, spacing, re, period, gravity,
-                        density, wall_g=None) -> np.ndarray:
-    """p_ob (Pa) per moving particle, 0 elsewhere (module docstring). ``indptr, indices``: a
-    neighbour list reaching at least 1.8 l0 (and r_e for the bed normal)."""
+def overburden(position, indptr, indices, moving, snow, spacing, re, period, gravity,
+               density, wall_g=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(p_ob (Pa), (g . -n)_+ (m/s^2), n) per moving particle, 0 elsewhere (module docstring).
+    ``indptr, indices``: a neighbour list reaching at least 1.8 l0 (and r_e for the bed
+    normal)."""
     normal = bed_normals(position, indptr, indices, moving, re, period, gravity, wall_g)
     depth = np.where(moving, 0.5 * spacing, 0.0)
     for _ in range(SWEEPS):
         depth = _deepen(position, indptr, indices, moving, snow, normal, depth, spacing,
                         period)
     g = np.asarray(gravity, dtype=np.float64)
-    load = np.maximum(-(normal @ g), 0.0)
-    return np.where(moving, density * load * depth, 0.0)
+    load = np.where(moving, np.maximum(-(normal @ g), 0.0), 0.0)
+    return np.where(moving, density * load * depth, 0.0), load, normal
+
+
+def overburden_pressure(position, indptr, indices, moving, snow, spacing, re, period, gravity,
+                        density, wall_g=None) -> np.ndarray:
+    """p_ob (Pa) per moving particle, 0 elsewhere (:func:`overburden`)."""
+    return overburden(position, indptr, indices, moving, snow, spacing, re, period, gravity,
+                      density, wall_g)[0]
 
 
 def coulomb_normal_stress(strength, pressure: np.ndarray) -> np.ndarray:

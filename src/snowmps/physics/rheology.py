@@ -33,6 +33,7 @@ import numpy as np
 
 from ..operators import displacement, share, weight
 from ..params import Settings, param
+from .bed import BED_FRICTIONS
 from .walls import wall_factor
 
 RHEOLOGIES = ("newtonian", "bingham", "bingham_dilatant")
@@ -71,12 +72,22 @@ class Rheology(Settings):
                                                  "contact with a wall (within l0 of it); "
                                                  "omitted: phi", unit="degrees", lo=0.0,
                                                  hi=90.0, hi_open=True, optional=True)
+    bed_friction: str = param("yield", "the bed's resistance: 'yield' the snow's own yield "
+                              "stress at a no-slip wall, 'coulomb' a Coulomb friction "
+                              "tan(delta) sigma_b at a free-slip wall (physics/bed.py)",
+                              choices=BED_FRICTIONS)
 
     def __post_init__(self) -> None:
         super().__post_init__()
         if self.friction_angle_deg == 0 and self.bed_friction_angle_deg not in (None, 0.0):
             raise ValueError("bed_friction_angle_deg: a bed friction angle other than the inner "
                              "one needs friction_angle_deg > 0 (the bed scales tan(phi))")
+
+    @property
+    def tan_delta(self) -> float:
+        """tan of the bed friction angle delta (phi when omitted)."""
+        delta = self.bed_friction_angle_deg
+        return self.tan_phi if delta is None else math.tan(math.radians(delta))
 
     @property
     def bed_ratio(self) -> float:

@@ -29,6 +29,12 @@ class StepContext:
     volume: np.ndarray | None  # particle volumes (None: all 1, the kernels' fast path)
     seconds: dict
     gap: np.ndarray | None = None  # distance of the moving particles to the wall face
+    # (-inf at the Coulomb bed's free-slip rows, physics/bed.py)
+    bed: np.ndarray | None = None  # rows with the Coulomb bed friction (None: none)
+    bed_load: np.ndarray | None = None  # sigma_b at those rows (Pa)
+    slip_cut: np.ndarray | None = None  # rows whose Eq. 4 stencil a free-slip wall cuts
+    wall_reach: np.ndarray | None = None  # rows with walls within r_e (the Coulomb bed)
+    bed_normal: np.ndarray | None = None  # unit bed normals (physics/overburden.py)
     wall_now: np.ndarray | None = None  # surface walls' sums at r^m (walls/stamps.py)
     wall_star: np.ndarray | None = None  # surface walls' sums at r*
     shear_rate: np.ndarray | None = None  # gdot at u^m

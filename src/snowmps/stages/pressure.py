@@ -12,6 +12,7 @@ from ..operators import lattice_constants, number_density
 from ..physics.pressure import (assemble_ppe, dynamic_stabilisation, half_layer_pressure,
                                 pressure_gradient, source_term)
 from ..physics.surface import detect_free_surface
+from ..state import Kind
 from ..walls.stamps import wall_part
 from .motion import advance
 
@@ -105,12 +106,17 @@ def correct(ctx) -> None:
                                ctx.moving, ctx.has_pressure, m.re_density, ld.n0, m.dim,
                                ctx.period, ctx.volume, wall_part(wall, "g"),
                                wall_part(wall, "hg"), wall_part(wall, "m"))
+    if ctx.bed is not None and wall is None:
+        grad_p = smooth_wall_gradient(ctx, grad_p, near)
     u_corr = -ctx.dt / m.material.density * grad_p
     if p.dynamic_stabilisation > 0.0:
         distance = p.dynamic_stabilisation * m.spacing
-        u_corr += dynamic_stabilisation(ctx.r_star, ctx.u_star + u_corr, *nb.within(distance),
-                                        ctx.moving, distance, p.ds_relaxation, ctx.dt,
-                                        ctx.period)
+        pairs = nb.within(distance)
+        u_ds = dynamic_stabilisation(ctx.r_star, ctx.u_star + u_corr, *pairs, ctx.moving,
+                                     distance, p.ds_relaxation, ctx.dt, ctx.period)
+        if ctx.bed is not None and wall is None:
+            u_ds = smooth_wall_stabilisation(ctx, u_ds, ctx.u_star + u_corr, pairs, distance)
+        u_corr += u_ds
         at_wall = ctx.work.walls.stabilise(ctx, ctx.u_star + u_corr)
         if at_wall is not None:
             u_corr += at_wall
@@ -120,6 +126,61 @@ def correct(ctx) -> None:
     s.pressure = ctx.pressure
     s.number_density = ctx.n_star
     s.free_surface = ctx.system[3]
+
+
+def smooth_wall_gradient(ctx, grad_p, near):
+    """grad p with the wall particles' part normal to the bed (the Coulomb bed's particle
+    walls, physics/bed.py): the wall's part, grad p less Eq. 4 over the snow alone, keeps its
+    component along the bed normal n only. A wall pushes on the snow along its normal; the
+    tangential part is the particle lattice's bumps, a drag on snow sliding over it
+    (measured: a frictionless 5-layer block on 34 deg lost 14 % of its gravity impulse to it,
+    0.3 % with surface walls)."""
+    m, p = ctx.model, ctx.model.pressure
+    rows = ctx.wall_reach
+    if not rows.any():
+        return grad_p
+    kind = ctx.state.kind
+    snow = ctx.has_pressure & ((kind == Kind.MOVING) | (kind == Kind.ERODIBLE))
+    snow_only = pressure_gradient(p.pressure_gradient, ctx.r_star, ctx.pressure, *near, rows,
+                                  snow, m.re_density, m.lattice_density.n0, m.dim, ctx.period,
+                                  ctx.volume)
+    wall_part_p = grad_p[rows] - snow_only[rows]
+    n = ctx.bed_normal[rows]
+    out = grad_p.copy()
+    out[rows] = snow_only[rows] + np.einsum("ij,ij->i", wall_part_p, n)[:, None] * n
+    return out
+
+
+def _snow_pairs(indptr, indices, snow):
+    """The pair list without the wall particles' columns."""
+    keep = snow[indices]
+    rows = np.repeat(np.arange(len(indptr) - 1), np.diff(indptr))
+    counts = np.bincount(rows[keep], minlength=len(indptr) - 1)
+    ptr = np.zeros_like(indptr)
+    np.cumsum(counts, out=ptr[1:])
+    return ptr, np.ascontiguousarray(indices[keep])
+
+
+def smooth_wall_stabilisation(ctx, u_ds, velocity, pairs, distance):
+    """The dynamic stabilisation with the wall particles' part along the bed normal only (the
+    Coulomb bed's particle walls, as :func:`smooth_wall_gradient`; the surface walls'
+    stabilisation acts along their normal anyway). Its pushes at wall particles come closer
+    than l0 had a tangential part that braked snow sliding over the lattice: 10 % of a
+    frictionless block's gravity impulse on 34 deg."""
+    m, p = ctx.model, ctx.model.pressure
+    rows = ctx.wall_reach
+    if not rows.any():
+        return u_ds
+    kind = ctx.state.kind
+    snow = (kind == Kind.MOVING) | (kind == Kind.ERODIBLE)
+    snow_only = dynamic_stabilisation(ctx.r_star, velocity, *_snow_pairs(*pairs, snow),
+                                      ctx.moving, distance, p.ds_relaxation, ctx.dt,
+                                      ctx.period)
+    wall_push = u_ds[rows] - snow_only[rows]
+    n = ctx.bed_normal[rows]
+    out = u_ds.copy()
+    out[rows] = snow_only[rows] + np.einsum("ij,ij->i", wall_push, n)[:, None] * n
+    return out
 
 
 def _preconditioner_matrix(model, dt, position, nb, has_pressure, dirichlet, number_density,

@@ -5,10 +5,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..physics.overburden import coulomb_normal_stress, overburden_pressure
+from ..physics.bed import bed_load, bed_rows, slip_gap
+from ..physics.overburden import coulomb_normal_stress, overburden
 from ..physics.rheology import shear_rate
 from ..state import Kind
-from ..walls.stamps import wall_part
+from ..walls.stamps import COLUMNS, wall_part
 
 
 def rheology(ctx) -> None:
@@ -16,7 +17,14 @@ def rheology(ctx) -> None:
     mirrored no-slip condition (and, with surface walls, the walls' part of grad u)."""
     s = ctx.state
     ctx.work.walls.begin(ctx)
-    ctx.work.strength = coulomb_strength(ctx)
+    rh = ctx.model.rheology
+    weight = None
+    if rh.bed_friction == "coulomb" or (rh.normal_stress == "overburden"
+                                        and not rh.is_newtonian):
+        weight = snow_overburden(ctx)
+    if rh.bed_friction == "coulomb":
+        coulomb_bed(ctx, *weight)
+    ctx.work.strength = coulomb_strength(ctx, None if weight is None else weight[0])
     ctx.shear_rate, ctx.viscosity = effective_viscosity(s, ctx.model, ctx.nb, ctx.moving,
                                                         ctx.gap, ctx.period, ctx.volume,
                                                         wall_part(ctx.wall_now, "s"),
@@ -43,7 +51,38 @@ def effective_viscosity(state, model, nb, moving: np.ndarray, gap: np.ndarray, p
     return gdot, eta
 
 
-def coulomb_strength(ctx):
+def snow_overburden(ctx):
+    """(p_ob, (g . -n)_+, bed normal n) of the moving particles (physics/overburden.py)."""
+    model, s = ctx.model, ctx.state
+    snow = (s.kind == Kind.MOVING) | (s.kind == Kind.ERODIBLE)
+    reach = max(model.re_density, 1.8 * model.spacing)
+    return overburden(s.position, *ctx.nb.within(reach), ctx.moving, snow, model.spacing,
+                      model.re_density, ctx.period, model.gravity_vector,
+                      model.material.density, wall_part(ctx.wall_now, "g"))
+
+
+def coulomb_bed(ctx, p_ob, normal_gravity, normal) -> None:
+    """The Coulomb bed (physics/bed.py): the bed rows, their load sigma_b, and free-slip walls
+    (the moving particles' gaps marked -inf; the surface walls' no-slip and gradient parts
+    zeroed)."""
+    model, s = ctx.model, ctx.state
+    bed = bed_rows(ctx.moving, ctx.gap, model.spacing)
+    ctx.bed = bed
+    ctx.bed_normal = normal
+    load = bed_load(s.pressure, p_ob, normal_gravity, model.material.density, model.spacing)
+    ctx.bed_load = np.where(bed, load, 0.0)
+    # the particle stress's stencil is cut by these free-slip walls: traction-free there
+    ctx.slip_cut = bed
+    ctx.wall_reach = ctx.moving & (ctx.gap < model.re_density)  # wall particles in Eq. 4
+    # free slip wherever the walls reach into the viscous term, not only in the first layer:
+    # the second and third layers' pairs with the wall would hold a plug back by viscosity
+    ctx.gap = slip_gap(ctx.gap, ctx.moving)
+    if ctx.wall_now is not None:
+        ctx.wall_now[:, COLUMNS["b"]] = 0.0
+        ctx.wall_now[:, COLUMNS["s"]] = 0.0
+
+
+def coulomb_strength(ctx, floor=None):
     """What tau0 takes besides the pressure (physics/overburden.py), for this step: the
     overburden floor p_ob with ``normal_stress = "overburden"`` and the factor
     tan(delta)/tan(phi) at the snow within l0 of a wall with a bed friction angle; None when
@@ -52,15 +91,12 @@ def coulomb_strength(ctx):
     rh = model.rheology
     if rh.is_newtonian:
         return None
-    floor = factor = None
-    if rh.normal_stress == "overburden":
-        snow = (s.kind == Kind.MOVING) | (s.kind == Kind.ERODIBLE)
-        reach = max(model.re_density, 1.8 * model.spacing)
-        floor = overburden_pressure(s.position, *ctx.nb.within(reach), ctx.moving, snow,
-                                    model.spacing, model.re_density, ctx.period,
-                                    model.gravity_vector, model.material.density,
-                                    wall_part(ctx.wall_now, "g"))
-    if rh.bed_ratio != 1.0:
+    factor = None
+    if rh.normal_stress != "overburden":
+        floor = None
+    elif floor is None:
+        floor = snow_overburden(ctx)[0]
+    if rh.bed_ratio != 1.0 and rh.bed_friction != "coulomb":
         factor = np.where(ctx.moving & (ctx.gap < model.spacing), rh.bed_ratio, 1.0)
     if floor is None and factor is None:
         return None

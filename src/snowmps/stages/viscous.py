@@ -22,6 +22,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
+from ..physics.bed import friction_deceleration, friction_rate, spend_friction
 from ..physics.overburden import coulomb_normal_stress
 from ..physics.stress import gradient_matrices, near_free_surface, stress_operator, \
     velocity_gradient
@@ -35,7 +36,7 @@ def predict(ctx) -> None:
     """u* (Eq. 10, or gravity alone when the viscous term waits for the implicit solve) and
     r* = r + u* dt (Eq. 11)."""
     s, model, dt, moving = ctx.state, ctx.model, ctx.dt, ctx.moving
-    ctx.implicit = use_implicit(model, dt, ctx.viscosity, moving)
+    ctx.implicit = use_implicit(model, dt, ctx.viscosity, moving) or ctx.bed is not None
     if ctx.implicit:
         u_star = s.velocity.copy()
         u_star[moving] += dt * model.gravity_vector
@@ -64,7 +65,7 @@ def _explicit_velocity(ctx):
         u_star[moving] -= (dt * coef * (pair_eta * wall_b)[moving])[:, None] * s.velocity[moving]
     if stress:  # the particle-stress part of eta' (physics/stress.py)
         k, k0, c = yield_operator(s, model, ctx.work, nb, moving, ctx.viscosity, ctx.gap,
-                                  ctx.volume, wall_part(ctx.wall_now, "s"))
+                                  ctx.volume, wall_part(ctx.wall_now, "s"), ctx.slip_cut)
         rows = np.flatnonzero(moving)
         u_star[rows] -= dt * (k @ s.velocity[rows] + k0 - c)
     return u_star
@@ -81,8 +82,21 @@ def viscous_solve(ctx) -> None:
                                        model.dynamic_viscosity)
         eta[~moving] = 0.0
         s.viscosity = eta
+    friction = None
+    if ctx.bed is not None:  # the Coulomb bed's drag k u (physics/bed.py)
+        rh = model.rheology
+        speed = np.linalg.norm(s.velocity, axis=1)
+        friction = np.where(ctx.bed, friction_rate(ctx.bed_load, speed, rh.tan_delta,
+                                                   model.material.density, model.spacing,
+                                                   rh.stress_growth), 0.0)
     u_new, ctx.viscous = implicit_viscous_velocity(s, model, ctx.work, ctx.nb, moving, eta,
-                                                   ctx.gap, ctx.dt, ctx.volume, ctx.wall_now)
+                                                   ctx.gap, ctx.dt, ctx.volume, ctx.wall_now,
+                                                   friction, ctx.slip_cut)
+    if friction is not None:
+        u_new = spend_friction(u_new, ctx.bed, friction,
+                               friction_deceleration(ctx.bed_load, rh.tan_delta,
+                                                     model.material.density, model.spacing),
+                               ctx.dt)
     before = s.position
     s.position = advance(ctx, s.position, u_new - s.velocity)
     s.velocity = u_new
@@ -99,12 +113,17 @@ def use_implicit(model, dt: float, eta: np.ndarray, moving: np.ndarray) -> bool:
 
 
 def implicit_viscous_velocity(state, model, work, nb, moving, eta, gap, dt, volume=None,
-                              wall=None):
+                              wall=None, friction=None, slip_cut=None):
     """Backward-Euler viscous step on the projected velocity (no body force: gravity went in
     before the projection): one SPD system, solved for each velocity component with the
     current velocity as the first guess. Returns (u, SolveInfo summed over components).
-    ``wall``: the surface walls' sums (walls/stamps.py), None for particle walls."""
-    a, rhs, rows = viscous_system(state, model, work, nb, moving, eta, gap, dt, volume, wall)
+    ``wall``: the surface walls' sums (walls/stamps.py), None for particle walls;
+    ``friction``: the Coulomb bed's drag rate k per particle (1/s; physics/bed.py), dt k on
+    the diagonal; ``slip_cut``: the rows whose stencil a free-slip wall cuts (yield_operator)."""
+    a, rhs, rows = viscous_system(state, model, work, nb, moving, eta, gap, dt, volume, wall,
+                                  slip_cut)
+    if friction is not None:
+        a = (a + sp.diags(dt * friction[rows])).tocsr()
     u_star = state.velocity.copy()
     total = SolveInfo(0, 0.0, True, 0.0, 0.0, False)
     components = (0, 2) if model.dim == 2 else (0, 1, 2)
@@ -118,7 +137,8 @@ def implicit_viscous_velocity(state, model, work, nb, moving, eta, gap, dt, volu
     return u_star, total
 
 
-def viscous_system(state, model, work, nb, moving, eta, gap, dt, volume=None, wall=None):
+def viscous_system(state, model, work, nb, moving, eta, gap, dt, volume=None, wall=None,
+                   slip_cut=None):
     """(A, rhs, rows) of the backward-Euler viscous step (physics/viscosity.assemble_viscous);
     with the particle stress (``model.particle_stress``) the pairs carry eta + theta eta_y only
     (pair_viscosity) and dt K of physics/stress.py the rest of eta'. Surface walls put their
@@ -143,7 +163,7 @@ def viscous_system(state, model, work, nb, moving, eta, gap, dt, volume=None, wa
         a = (a + sp.diags(scale * (pair_eta * wall_b)[rows])).tocsr()
     if stress:
         k, k0, c = yield_operator(state, model, work, nb, moving, eta, gap, volume,
-                                  wall_part(wall, "s"))
+                                  wall_part(wall, "s"), slip_cut)
         a = (a + dt * k).tocsr()
         rhs = rhs - dt * (k0 - c)
     return a, rhs, rows
@@ -159,11 +179,15 @@ def pair_viscosity(model, eta, moving):
     return np.where(moving, eta0 + theta * np.maximum(eta - eta0, 0.0), 0.0)
 
 
-def yield_operator(state, model, work, nb, moving, eta, gap, volume=None, wall_s=None):
+def yield_operator(state, model, work, nb, moving, eta, gap, volume=None, wall_s=None,
+                   slip_cut=None):
     """K, k0, c of physics/stress.stress_operator for (1 - theta) eta_y, eta_y = eta' - eta, over
     the moving particles (clipped at 0: a given dilatant k below eta/gdot would make it
     negative; theta = ``yield_pair_fraction``, the share on the pairs), c at the current
-    velocity. ``wall_s``: the surface walls' part of the gradient (walls/stamps.py)."""
+    velocity. ``wall_s``: the surface walls' part of the gradient (walls/stamps.py).
+    ``slip_cut``: rows whose stencil a free-slip wall cuts (the Coulomb bed, physics/bed.py);
+    like the free surface's, they get no correction c: a free-slip wall is traction-free, and
+    c there would apply the layer's own shear stress to the wall, a second bed friction."""
     grads, known, rows = gradient_matrices(
         state.position, state.velocity, *nb.within(model.re_shear_rate), moving,
         re=model.re_shear_rate, n0=model.lattice_shear_rate.n0, dim=model.dim,
@@ -182,6 +206,8 @@ def yield_operator(state, model, work, nb, moving, eta, gap, volume=None, wall_s
     eta_now = model.rheology.viscosity(gradient_norm, sigma[rows], eta0)
     surface = near_free_surface(state.position, *nb.within(model.re_shear_rate), moving,
                                 state.free_surface, model.re_shear_rate, work.period)
+    if slip_cut is not None:
+        surface = surface | slip_cut
     return stress_operator(grads, known, eta_yield, velocity, rho=model.material.density,
                            eta_yield_now=share * np.maximum(eta_now - eta0, 0.0),
                            bulk=~surface[rows])

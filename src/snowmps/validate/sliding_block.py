@@ -39,7 +39,8 @@ def _run(out_dir, dim, l0, layers, slope_deg, end_time, progress, **options):
     phi = SNOW["friction_angle_deg"]
     rheology = Rheology("bingham", adhesive_force=0.0, friction_angle_deg=phi,
                         normal_stress=options.pop("normal_stress", "overburden"),
-                        bed_friction_angle_deg=options.pop("bed_friction_angle_deg", None))
+                        bed_friction_angle_deg=options.pop("bed_friction_angle_deg", None),
+                        bed_friction=options.pop("bed_friction", "yield"))
     length = 30 * l0
     case = snow_block(dim=dim, spacing=l0, slope_deg=slope_deg, block_length=length,
                       block_height=layers * l0, width=6 * l0,

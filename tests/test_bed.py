@@ -1,0 +1,82 @@
+"""The Coulomb bed (``[snow] bed_friction = "coulomb"``, physics/bed.py): the friction law's
+numbers, and blocks on a 2D chute that slide at g (sin(theta) - cos(theta) tan(delta)) or rest."""
+
+import numpy as np
+import pytest
+
+from snowmps.cases.slope import snow_block
+from snowmps.physics.bed import bed_load, bed_rows, friction_rate, slip_gap
+from snowmps.physics.rheology import Rheology
+from snowmps.simulation import Simulation
+from snowmps.state import Kind
+
+G = 9.81
+
+
+def test_friction_law_numbers():
+    # the load on the face: max(p, p_ob) plus the half layer under the particle's centre
+    load = bed_load(np.array([50.0, 0.0]), np.array([20.0, 30.0]), np.array([9.0, 9.0]),
+                    200.0, 0.01)
+    assert load == pytest.approx([50.0 + 9.0, 30.0 + 9.0])
+    # k u is tan(delta) sigma_b / (rho l0) against the motion above the regularising speed
+    k = friction_rate(np.array([100.0, 100.0]), np.array([2.0, 0.0]), 0.5, 200.0, 0.01, 1000.0)
+    assert k[0] * 2.0 == pytest.approx(0.5 * 100.0 / (200.0 * 0.01))
+    assert k[1] == pytest.approx(0.5 * 100.0 / (200.0 * 0.01 * 1e-5))  # u_reg = l0 / m
+    gap = np.array([0.004, 0.012, np.inf])
+    moving = np.array([True, True, False])
+    assert bed_rows(moving, gap, 0.01).tolist() == [True, False, False]
+    assert slip_gap(gap, moving).tolist() == [-np.inf, -np.inf, np.inf]
+
+
+def test_bed_friction_is_a_named_choice():
+    assert Rheology("bingham").bed_friction == "yield"
+    with pytest.raises(ValueError, match=r"^bed_friction must be one of 'yield', 'coulomb'"):
+        Rheology("bingham", bed_friction="sticky")
+    assert Rheology("bingham", friction_angle_deg=24.0).tan_delta == pytest.approx(
+        np.tan(np.radians(24.0)))
+    assert Rheology("bingham", friction_angle_deg=24.0,
+                    bed_friction_angle_deg=30.0).tan_delta == pytest.approx(np.tan(np.radians(30)))
+
+
+def _block(walls, slope, delta, layers=3, end_time=0.35, l0=0.02):
+    rh = Rheology("bingham", adhesive_force=0.0, friction_angle_deg=24.0,
+                  normal_stress="overburden", bed_friction="coulomb",
+                  bed_friction_angle_deg=delta)
+    case = snow_block(dim=2, spacing=l0, slope_deg=slope, block_length=20 * l0,
+                      block_height=layers * l0, width=4 * l0, chute_length=1.2, end_time=end_time,
+                      rheology=rh, block_start=4 * l0, wall_model=walls)
+    rec = []
+
+    def record(sim, info):
+        snow = sim.state.kind == Kind.MOVING
+        rec.append((sim.time, sim.state.position[snow, 0].mean(),
+                    float(np.abs(sim.state.velocity[snow]).max())))
+
+    sim = Simulation(case, None, progress=False, callbacks=[record], output_interval=end_time)
+    sim.run()
+    t, x, vmax = np.array(rec).T
+    use = t >= 0.1
+    return 2.0 * np.polyfit(t[use], x[use], 2)[0], vmax, t, x
+
+
+@pytest.mark.parametrize("walls, tolerance", [("surface", 0.05), ("particles", 0.10)])
+def test_frictionless_bed_lets_a_block_fall_freely(walls, tolerance):
+    """delta = 0: no wall, viscous term or lattice holds the block back; g sin(theta)."""
+    a = _block(walls, 34.0, 0.0)[0]
+    assert a == pytest.approx(G * np.sin(np.radians(34.0)), rel=tolerance)
+
+
+@pytest.mark.parametrize("walls", ["surface", "particles"])
+def test_block_slides_at_the_coulomb_rate(walls):
+    """delta = phi = 24 deg on 34 deg: the centre of mass at g (sin - cos tan delta)."""
+    a = _block(walls, 34.0, None)[0]
+    t, d = np.radians(34.0), np.radians(24.0)
+    assert a == pytest.approx(G * (np.sin(t) - np.cos(t) * np.tan(d)), rel=0.12)
+
+
+def test_single_layer_rests_below_the_bed_friction_angle():
+    """One layer (all free surface: p = 0) on 20 deg with delta = 24 deg stays put."""
+    _, vmax, t, x = _block("surface", 20.0, None, layers=1, end_time=0.5)
+    assert vmax[-1] < 1e-3
+    late = t >= 0.25  # after the release's settling: the centre of mass stands
+    assert np.ptp(x[late]) < 1e-4
