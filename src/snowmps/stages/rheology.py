@@ -71,8 +71,9 @@ def coulomb_bed(ctx, p_ob, normal_gravity, normal) -> None:
     ctx.bed_normal = normal
     load = bed_load(s.pressure, p_ob, normal_gravity, model.material.density, model.spacing)
     ctx.bed_load = np.where(bed, load, 0.0)
-    # the particle stress's stencil is cut by these free-slip walls: traction-free there
-    ctx.slip_cut = bed
+    # the particle stress's stencil is cut by these free-slip walls: traction-free there (all
+    # rows within r_e,shear: with the first layer only, blocks on 34 deg slid 12-14 % slow)
+    ctx.slip_cut = ctx.moving & (ctx.gap < model.re_shear_rate)
     ctx.wall_reach = ctx.moving & (ctx.gap < model.re_density)  # wall particles in Eq. 4
     # free slip wherever the walls reach into the viscous term, not only in the first layer:
     # the second and third layers' pairs with the wall would hold a plug back by viscosity
