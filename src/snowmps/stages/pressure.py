@@ -144,10 +144,16 @@ def smooth_wall_gradient(ctx, grad_p, near):
     snow_only = pressure_gradient(p.pressure_gradient, ctx.r_star, ctx.pressure, *near, rows,
                                   snow, m.re_density, m.lattice_density.n0, m.dim, ctx.period,
                                   ctx.volume)
-    wall_part_p = grad_p[rows] - snow_only[rows]
-    n = ctx.bed_normal[rows]
-    out = grad_p.copy()
-    out[rows] = snow_only[rows] + np.einsum("ij,ij->i", wall_part_p, n)[:, None] * n
+    return _wall_part_along_normal(grad_p, snow_only, rows, ctx.bed_normal)
+
+
+def _wall_part_along_normal(total, snow_only, rows, normal):
+    """``total`` with, at ``rows``, the walls' part (total - snow_only) cut to its component
+    along the unit ``normal``."""
+    n = normal[rows]
+    wall = total[rows] - snow_only[rows]
+    out = total.copy()
+    out[rows] = snow_only[rows] + np.einsum("ij,ij->i", wall, n)[:, None] * n
     return out
 
 
@@ -176,11 +182,7 @@ def smooth_wall_stabilisation(ctx, u_ds, velocity, pairs, distance):
     snow_only = dynamic_stabilisation(ctx.r_star, velocity, *_snow_pairs(*pairs, snow),
                                       ctx.moving, distance, p.ds_relaxation, ctx.dt,
                                       ctx.period)
-    wall_push = u_ds[rows] - snow_only[rows]
-    n = ctx.bed_normal[rows]
-    out = u_ds.copy()
-    out[rows] = snow_only[rows] + np.einsum("ij,ij->i", wall_push, n)[:, None] * n
-    return out
+    return _wall_part_along_normal(u_ds, snow_only, rows, ctx.bed_normal)
 
 
 def _preconditioner_matrix(model, dt, position, nb, has_pressure, dirichlet, number_density,
