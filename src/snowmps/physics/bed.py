@@ -13,9 +13,10 @@ friction law of a block on a plane, as depth-averaged models do at their base (S
 Hutter 1989; RAMMS and AvaFrame's Coulomb term) and as SPH landslide models do at their
 boundary particles:
 
-* the walls are free slip in the viscous term and in Eq. 4's gradient: they contribute
-  nothing to the viscous pairs, the particle stress or the shear rate of any moving particle
-  (``wall_factor`` is 0, physics/walls.py). Only the first layer touches the wall, but the
+* the walls are free slip in the viscous term and in Eq. 4's gradient: their particles (those
+  with a wall depth) and the surface walls contribute nothing to the viscous pairs, the
+  particle stress or the shear rate of any moving particle (``wall_factor`` is 0,
+  physics/walls.py); erodible particles stay no-slip neighbours. Only the first layer touches the wall, but the
   wall's pairs reach 3 l0 into the snow, and a plug's viscosity on them would hold the second
   and third layers back by viscosity;
 * instead the wall pulls on each particle within l0 of a wall face (the **bed rows**) with the Coulomb friction

@@ -24,9 +24,10 @@ from ..operators import displacement
 def wall_factor(gap_i, depth_j, beta_max):
     """beta of the mirrored no-slip condition for fluid i at ``gap_i`` above the wall face and
     wall particle j at ``depth_j`` below it (1: plain zero velocity). ``gap_i = -inf`` marks a
-    free-slip row (the Coulomb bed, physics/bed.py): 0, and the wall, at rest, adds nothing."""
+    free-slip row (the Coulomb bed, physics/bed.py): 0 for a wall particle, which, at rest,
+    then adds nothing (an erodible particle, without a depth, keeps its no-slip 1)."""
     if gap_i == -np.inf:
-        return 0.0
+        return 0.0 if depth_j > 0.0 else 1.0
     if depth_j <= 0.0 or beta_max <= 1.0:
         return 1.0
     return min(beta_max, 1.0 + depth_j / max(gap_i, 1e-12))
