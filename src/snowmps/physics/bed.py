@@ -13,17 +13,17 @@ friction law of a block on a plane, as depth-averaged models do at their base (S
 Hutter 1989; RAMMS and AvaFrame's Coulomb term) and as SPH landslide models do at their
 boundary particles:
 
-* the walls are free slip in the viscous term and in Eq. 4's gradient: their particles (those
-  with a wall depth) and the surface walls contribute nothing to the viscous pairs, the
-  particle stress or the shear rate of any moving particle (``wall_factor`` is 0,
-  physics/walls.py); erodible particles stay no-slip neighbours. Only the first layer touches the wall, but the
-  wall's pairs reach 3 l0 into the snow, and a plug's viscosity on them would hold the second
-  and third layers back by viscosity;
-* instead the wall pulls on each particle within l0 of a wall face (the **bed rows**) with the Coulomb friction
-  |f| = tan(delta) sigma_b per unit of bed area, against its velocity, where
-  sigma_b = max(p, p_ob) + rho (g . -n) l0/2 is the normal stress on the wall face: the
-  larger of the solved pressure and the overburden of the snow above (physics/overburden.py),
-  plus the half layer between the particle's centre and the face;
+* the walls are free slip in the viscous term and in Eq. 4's gradient: their particles
+  (those with a wall depth) and the surface walls contribute nothing to the viscous pairs,
+  the particle stress or the shear rate of any moving particle (``wall_factor`` is 0,
+  physics/walls.py); erodible particles stay no-slip neighbours. Only the first layer
+  touches the wall, but the wall's pairs reach 3 l0 into the snow, and a plug's viscosity on
+  them would hold the second and third layers back;
+* instead the wall pulls on each particle within l0 of a wall face (the **bed rows**) with
+  the Coulomb friction |f| = tan(delta) sigma_b per unit of bed area, against its velocity,
+  where sigma_b = max(p, p_ob) + rho (g . -n) l0/2 is the normal stress on the wall face:
+  the larger of the solved pressure and the overburden of the snow above
+  (physics/overburden.py), plus the half layer between the particle's centre and the face;
 * per unit volume of a particle (its volume is l0 times its bed area) that is the
   deceleration tan(delta) sigma_b / (rho l0), applied implicitly in the backward-Euler
   viscous step as a drag k_i u_i with k_i = tan(delta) sigma_b / (rho l0 max(|u_i|, u_reg))

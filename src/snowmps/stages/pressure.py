@@ -12,7 +12,6 @@ from ..operators import lattice_constants, number_density
 from ..physics.pressure import (assemble_ppe, dynamic_stabilisation, half_layer_pressure,
                                 pressure_gradient, source_term)
 from ..physics.surface import detect_free_surface
-from ..state import Kind
 from ..walls.stamps import wall_part
 from .motion import advance
 
@@ -139,8 +138,7 @@ def smooth_wall_gradient(ctx, grad_p, near):
     rows = ctx.wall_reach
     if not rows.any():
         return grad_p
-    kind = ctx.state.kind
-    snow = ctx.has_pressure & ((kind == Kind.MOVING) | (kind == Kind.ERODIBLE))
+    snow = ctx.has_pressure & (ctx.moving | ctx.erodible)
     snow_only = pressure_gradient(p.pressure_gradient, ctx.r_star, ctx.pressure, *near, rows,
                                   snow, m.re_density, m.lattice_density.n0, m.dim, ctx.period,
                                   ctx.volume)
@@ -177,9 +175,8 @@ def smooth_wall_stabilisation(ctx, u_ds, velocity, pairs, distance):
     rows = ctx.wall_reach
     if not rows.any():
         return u_ds
-    kind = ctx.state.kind
-    snow = (kind == Kind.MOVING) | (kind == Kind.ERODIBLE)
-    snow_only = dynamic_stabilisation(ctx.r_star, velocity, *_snow_pairs(*pairs, snow),
+    snow_only = dynamic_stabilisation(ctx.r_star, velocity,
+                                      *_snow_pairs(*pairs, ctx.moving | ctx.erodible),
                                       ctx.moving, distance, p.ds_relaxation, ctx.dt,
                                       ctx.period)
     return _wall_part_along_normal(u_ds, snow_only, rows, ctx.bed_normal)

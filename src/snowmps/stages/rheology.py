@@ -8,7 +8,6 @@ import numpy as np
 from ..physics.bed import bed_load, bed_rows, slip_gap
 from ..physics.overburden import coulomb_normal_stress, overburden
 from ..physics.rheology import shear_rate
-from ..state import Kind
 from ..walls.stamps import COLUMNS, wall_part
 
 
@@ -54,7 +53,7 @@ def effective_viscosity(state, model, nb, moving: np.ndarray, gap: np.ndarray, p
 def snow_overburden(ctx):
     """(p_ob, (g . -n)_+, bed normal n) of the moving particles (physics/overburden.py)."""
     model, s = ctx.model, ctx.state
-    snow = (s.kind == Kind.MOVING) | (s.kind == Kind.ERODIBLE)
+    snow = ctx.moving | ctx.erodible
     reach = max(model.re_density, 1.8 * model.spacing)
     return overburden(s.position, *ctx.nb.within(reach), ctx.moving, snow, model.spacing,
                       model.re_density, ctx.period, model.gravity_vector,
@@ -88,7 +87,7 @@ def coulomb_strength(ctx, floor=None):
     overburden floor p_ob with ``normal_stress = "overburden"`` and the factor
     tan(delta)/tan(phi) at the snow within l0 of a wall with a bed friction angle; None when
     neither applies (Newtonian, or the paper's tau0 = c + p tan(phi))."""
-    model, s = ctx.model, ctx.state
+    model = ctx.model
     rh = model.rheology
     if rh.is_newtonian:
         return None

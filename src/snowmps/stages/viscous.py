@@ -82,9 +82,9 @@ def viscous_solve(ctx) -> None:
                                        model.dynamic_viscosity)
         eta[~moving] = 0.0
         s.viscosity = eta
+    rh = model.rheology
     friction = None
     if ctx.bed is not None:  # the Coulomb bed's drag k u (physics/bed.py)
-        rh = model.rheology
         speed = np.linalg.norm(s.velocity, axis=1)
         friction = np.where(ctx.bed, friction_rate(ctx.bed_load, speed, rh.tan_delta,
                                                    model.material.density, model.spacing,
