@@ -12,7 +12,7 @@ SRC = Path(__file__).resolve().parents[1] / "src" / "snowmps"
 # layer of each module (prefix match, longest first): a module may import from its own
 # layer and the layers below it, never from a layer above
 LAYERS = [
-    ("leaf", ["params", "memory", "schedules", "progress", "usage", "output.atomic",
+    ("leaf", ["params", "kernel_cache", "memory", "schedules", "progress", "usage", "output.atomic",
               "output.disk", "output.figures", "scenario.errors", "scenario.paths"]),
     ("core", ["state", "operators", "neighbors", "geometry", "physics", "solvers", "settings",
               "model", "walls"]),

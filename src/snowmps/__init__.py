@@ -10,3 +10,9 @@ import os
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 __version__ = "0.1.0"
+
+# numba's kernel cache, keyed by the whole source (kernel_cache.py: a cached kernel keeps the
+# code it inlined from other modules); before any module defines a kernel
+from .kernel_cache import configure as _configure_kernel_cache  # noqa: E402
+
+KERNEL_CACHE = _configure_kernel_cache(__version__)
