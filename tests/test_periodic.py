@@ -319,3 +319,22 @@ def test_dam_break_with_a_periodic_span_stays_plane():
         return xz[np.lexsort((xz[:, 1], xz[:, 0]))]
 
     assert all(np.allclose(sorted_xz(j), sorted_xz(0), rtol=0, atol=1e-9) for j in range(12))
+
+
+def test_snow_block_with_a_periodic_span_has_no_side_walls():
+    """The 3D sliding block of infinite width (validate/sliding_block.py): the chute wraps
+    across its 12 l0 span, with walls only below and at the ends."""
+    from snowmps.cases.slope import snow_block
+
+    l0 = 0.02
+    case = snow_block(dim=3, spacing=l0, slope_deg=34.0, block_length=0.2, block_height=0.04,
+                      width=12 * l0, chute_length=0.6, end_time=0.1, periodic_span=True)
+    y = case.state.position[:, 1]
+    assert y.min() > 0.0 and y.max() < 12 * l0
+    assert case.model.periodic_length == pytest.approx((0.0, 12 * l0, 0.0))
+    walled = snow_block(dim=3, spacing=l0, slope_deg=34.0, block_length=0.2, block_height=0.04,
+                        width=12 * l0, chute_length=0.6, end_time=0.1)
+    assert len(walled.walls.bodies) == len(case.walls.bodies) + 2  # the two side walls
+    assert (walled.state.position[:, 1] < 0.0).any()
+    with pytest.raises(ValueError, match=r"^periodic_span needs dim = 3"):
+        snow_block(dim=2, spacing=l0, periodic_span=True)

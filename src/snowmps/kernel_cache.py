@@ -68,12 +68,18 @@ def cache_root(environ) -> Path:
 def prune(root: Path, current: Path, keep: int = KEEP) -> None:
     """Delete the ``kernels-*`` folders under ``root`` other than ``current`` and the ``keep``
     most recently modified."""
+    def used(path):  # another process may delete a folder meanwhile
+        try:
+            return path.stat().st_mtime
+        except OSError:
+            return 0.0
+
     try:
         others = [p for p in root.iterdir()
                   if p.name.startswith(PREFIX) and p.is_dir() and p != current]
     except OSError:
         return
-    others.sort(key=lambda p: p.stat().st_mtime, reverse=True)
+    others.sort(key=used, reverse=True)
     for old in others[keep:]:
         shutil.rmtree(old, ignore_errors=True)
 
@@ -87,7 +93,10 @@ def configure(version: str, environ=os.environ) -> Path:
         root = Path(tempfile.gettempdir()) / f"snowmps-{getpass.getuser()}"
         folder = root / key
     environ["NUMBA_CACHE_DIR"] = str(folder)
-    os.utime(folder)  # the most recently used (prune)
+    try:
+        os.utime(folder)  # the most recently used (prune)
+    except OSError:
+        pass
     prune(root, folder)
     if "numba" in sys.modules:  # it read the environment on import: have it read it again
         from numba.core import config

@@ -3,7 +3,8 @@
 The chute is a flat-bottomed channel inclined by ``slope_deg``; the case works in the chute's
 frame (x down the slope, z normal to the bed), so gravity is tilted,
 g = |g| (sin theta, 0, -cos theta). Walls: bed, side walls and both end walls
-(:func:`snowmps.geometry.tank_walls`, open top). Snow parameters default to the paper's chute
+(:func:`snowmps.geometry.tank_walls`, open top); with ``periodic_span`` (3D) no side walls,
+the chute periodic across its width: a block of infinite width. Snow parameters default to the paper's chute
 experiments (Saito et al. 2012): rho = 200 kg/m^3, c = 0 Pa, phi = 24 deg, eta = 0.012 Pa s,
 with the Bingham-dilatant law of Eq. 22.
 """
@@ -28,18 +29,24 @@ def snow_block(dim: int = 3, spacing: float = 0.01, slope_deg: float = 35.0,
                block_length: float = 0.3, block_height: float = 0.1, width: float = 0.2,
                chute_length: float = 1.5, rheology: str | Rheology = "bingham_dilatant",
                cover_thickness: float = 0.0, end_time: float = 2.0, block_start: float = 0.0,
-               **model_options) -> Case:
+               periodic_span: bool = False, **model_options) -> Case:
     """Bingham-dilatant snow block sliding down a 35 deg chute (3D or 2D). ``rheology``: a law's
     name (with the paper's snow parameters) or a :class:`Rheology`; ``block_start`` (m): the
-    gap between the chute's upper end wall and the block.
+    gap between the chute's upper end wall and the block; ``periodic_span`` (3D): no side
+    walls, the chute and the block periodic across the ``width``.
 
     ``cover_thickness`` (m) lays an erodible cover over the whole chute floor; the block
     then rests on it."""
+    if periodic_span and dim != 3:
+        raise ValueError(f"periodic_span needs dim = 3 (a 2D chute has no span), got dim = {dim}")
     kw = dict(model_options)
     if isinstance(rheology, Rheology):  # a law with its own parameters
         kw["rheology"], rheology = rheology, rheology.name
     kw.setdefault("rheology", Rheology(rheology, adhesive_force=SNOW["adhesive_force"],
                                        friction_angle_deg=SNOW["friction_angle_deg"]))
+    w = snap(width, spacing, "width")
+    if periodic_span:
+        kw["periodic_length"] = (0.0, w, 0.0)
     theta = np.radians(slope_deg)
     g = 9.81
     model = MPSModel(dim=dim, spacing=spacing, density=SNOW["density"],
@@ -48,17 +55,16 @@ def snow_block(dim: int = 3, spacing: float = 0.01, slope_deg: float = 35.0,
     inner, layers = wall_layout(model.discretisation)
     lb = snap(block_length, spacing, "block_length")
     hb = snap(block_height, spacing, "block_height")
-    w = snap(width, spacing, "width")
     length = snap(chute_length, spacing, "chute_length")
     height = snap(2 * block_height, spacing, "chute wall height")
     tc = snap(cover_thickness, spacing, "cover_thickness") if cover_thickness > 0 else 0.0
     x0 = snap(block_start, spacing, "block_start") if block_start > 0 else 0.0
     check_tank_fits([[x0 + lb, w, hb], [length, w, tc]] if tc else [[x0 + lb, w, hb]],
-                    [0, 0, 0], [length, w, height], spacing, dim, layers)
+                    [0, 0, 0], [length, w, height], spacing, dim, layers, periodic_span)
     snow = lattice_block([x0, 0, tc], [x0 + lb, w, tc + hb], spacing, dim)
     cover = lattice_block([0, 0, 0], [length, w, tc], spacing, dim) if tc else np.zeros((0, 3))
     walls, kind, depth = tank_walls([0, 0, 0], [length, w, height], spacing, dim, layers, inner,
-                                    with_depth=True)
+                                    with_depth=True, periodic_y=periodic_span)
     pos = np.vstack([snow, cover, walls])
     kinds = np.concatenate([np.full(len(snow), Kind.MOVING, np.int8),
                             np.full(len(cover), Kind.ERODIBLE, np.int8), kind])
@@ -70,10 +76,11 @@ def snow_block(dim: int = 3, spacing: float = 0.01, slope_deg: float = 35.0,
                     f"{length} m long ({rheology})",
         model=model, state=prepare_state(state, model), end_time=end_time,
         output_interval=0.1,
-        walls=geometry.tank([0, 0, 0], [length, w, height], dim, margin=model.re_laplacian),
+        walls=geometry.tank([0, 0, 0], [length, w, height], dim, periodic_y=periodic_span,
+                            margin=model.re_laplacian),
         parameters=dict(slope_deg=slope_deg, block_length=lb, block_height=hb, width=w,
                         chute_length=length, **SNOW, rheology=rheology,
-                        cover_thickness=tc),
+                        cover_thickness=tc, periodic_span=periodic_span),
     )
 
 

@@ -14,6 +14,12 @@ eta = 0.012 Pa s, rho = 200 kg/m^3, no erosion), released at rest:
   tan(delta)) (the viscous part of the stress adds a little resistance). Pass: the
   acceleration of a quadratic fit of the centre of mass within 10 % of that, and at most 2 %
   of the particles displaced from the centre of mass's motion by more than 5 l0.
+
+In 2D the block is a vertical slice. In 3D it is a block of infinite width: the chute is
+periodic across its span (:data:`SPAN_CELLS` l0, wide enough for the periodic neighbour
+search), with no side walls. Side walls would be Coulomb walls too and carry friction of
+their own, which the expected acceleration leaves out (measured between side walls 6 l0
+apart: 0.29-0.40 m/s^2 for the 5-layer block against 1.865; docs/rheology.md).
 """
 
 from __future__ import annotations
@@ -30,6 +36,7 @@ from ..state import Kind
 from .common import ValidationResult, save_figure, write_result, write_table
 
 STANDARD = dict(spacing=0.01, rest_time=1.5, slide_time=0.6)
+SPAN_CELLS = 12  # the 3D block's periodic width in l0 (>= 3 cells of r_lap + skin)
 REST_LAYERS = (1, 2, 3, 5, 10)
 SLIDE_LAYERS = (5, 10)
 G = 9.81
@@ -43,7 +50,9 @@ def _run(out_dir, dim, l0, layers, slope_deg, end_time, progress, **options):
                         bed_friction=options.pop("bed_friction", "yield"))
     length = 30 * l0
     case = snow_block(dim=dim, spacing=l0, slope_deg=slope_deg, block_length=length,
-                      block_height=layers * l0, width=6 * l0,
+                      block_height=layers * l0,
+                      **(dict(width=SPAN_CELLS * l0, periodic_span=True) if dim == 3
+                         else dict(width=6 * l0)),
                       chute_length=length + 0.5 * G * end_time ** 2 + 20 * l0,
                       end_time=end_time, rheology=rheology, block_start=10 * l0, **options)
     moving0 = case.state.kind == Kind.MOVING
