@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from snowmps.cases.slope import snow_block
-from snowmps.physics.bed import bed_load, bed_rows, friction_rate, slip_gap
+from snowmps.physics.bed import (bed_load, bed_rows, friction_deceleration, friction_rate,
+                                 slip_gap)
 from snowmps.physics.rheology import Rheology
 from snowmps.simulation import Simulation
 from snowmps.state import Kind
@@ -19,7 +20,8 @@ def test_friction_law_numbers():
                     200.0, 0.01)
     assert load == pytest.approx([50.0 + 9.0, 30.0 + 9.0])
     # k u is tan(delta) sigma_b / (rho l0) against the motion above the regularising speed
-    k = friction_rate(np.array([100.0, 100.0]), np.array([2.0, 0.0]), 0.5, 200.0, 0.01, 1000.0)
+    decel = friction_deceleration(np.array([100.0, 100.0]), 0.5, 200.0, 0.01)
+    k = friction_rate(decel, np.array([2.0, 0.0]), 0.01, 1000.0)
     assert k[0] * 2.0 == pytest.approx(0.5 * 100.0 / (200.0 * 0.01))
     assert k[1] == pytest.approx(0.5 * 100.0 / (200.0 * 0.01 * 1e-5))  # u_reg = l0 / m
     gap = np.array([0.004, 0.012, np.inf])

@@ -5,7 +5,7 @@ import pytest
 
 from snowmps.geometry import lattice_block
 from snowmps.neighbors import build_neighbor_csr
-from snowmps.physics.overburden import coulomb_normal_stress, overburden_pressure
+from snowmps.physics.overburden import coulomb_normal_stress, overburden
 from snowmps.physics.rheology import Rheology
 
 L0, RHO = 0.01, 200.0
@@ -26,7 +26,7 @@ def _sheet(layers, theta_deg, spray=False):
     t = np.radians(theta_deg)
     g = np.array([9.81 * np.sin(t), 0.0, -9.81 * np.cos(t)])
     ip, ix = build_neighbor_csr(pos, 2.1 * L0)
-    p = overburden_pressure(pos, ip, ix, moving, moving, L0, 2.1 * L0, None, g, RHO)
+    p = overburden(pos, ip, ix, moving, moving, L0, 2.1 * L0, None, g, RHO)[0]
     return pos, moving, p, 9.81 * np.cos(t)
 
 

@@ -53,6 +53,13 @@ def _writable(folder: Path) -> bool:
         return False
 
 
+def _user() -> str:
+    try:
+        return getpass.getuser()
+    except (KeyError, OSError):  # a uid with no name (containers)
+        return str(os.getuid())
+
+
 def cache_root(environ) -> Path:
     """The folder that holds the ``kernels-*`` folders (module docstring)."""
     if environ.get("SNOWMPS_KERNEL_CACHE"):
@@ -90,7 +97,7 @@ def configure(version: str, environ=os.environ) -> Path:
     root = cache_root(environ)
     folder = root / key
     if not _writable(folder):
-        root = Path(tempfile.gettempdir()) / f"snowmps-{getpass.getuser()}"
+        root = Path(tempfile.gettempdir()) / f"snowmps-{_user()}"
         folder = root / key
     environ["NUMBA_CACHE_DIR"] = str(folder)
     try:

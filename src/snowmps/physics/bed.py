@@ -75,11 +75,10 @@ def friction_deceleration(load, tan_delta: float, density: float, spacing: float
     return tan_delta * load / (density * spacing)
 
 
-def friction_rate(load, speed, tan_delta: float, density: float, spacing: float,
-                  stress_growth: float) -> np.ndarray:
-    """k (1/s) of the implicit drag k u: tan(delta) sigma_b / (rho l0 max(|u|, l0 / m))."""
-    slowest = spacing / stress_growth
-    return friction_deceleration(load, tan_delta, density, spacing) / np.maximum(speed, slowest)
+def friction_rate(deceleration, speed, spacing: float, stress_growth: float) -> np.ndarray:
+    """k (1/s) of the implicit drag k u: tan(delta) sigma_b / (rho l0 max(|u|, l0 / m)), from
+    ``deceleration`` = :func:`friction_deceleration`."""
+    return deceleration / np.maximum(speed, spacing / stress_growth)
 
 
 def spend_friction(velocity, bed, drag_rate, deceleration, dt: float) -> np.ndarray:

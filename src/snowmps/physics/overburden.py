@@ -167,12 +167,6 @@ def overburden(position, indptr, indices, moving, snow, spacing, re, period, gra
     return np.where(moving, density * load * depth, 0.0), load, normal
 
 
-def overburden_pressure(position, indptr, indices, moving, snow, spacing, re, period, gravity,
-                        density, wall_g=None) -> np.ndarray:
-    """p_ob (Pa) per moving particle, 0 elsewhere (:func:`overburden`)."""
-    return overburden(position, indptr, indices, moving, snow, spacing, re, period, gravity,
-                      density, wall_g)[0]
-
 
 def coulomb_normal_stress(strength, pressure: np.ndarray) -> np.ndarray:
     """sigma for tau0 = c + sigma tan(phi): the pressure itself when ``strength`` is None,

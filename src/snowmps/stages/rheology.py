@@ -94,8 +94,6 @@ def coulomb_strength(ctx, floor=None):
     factor = None
     if rh.normal_stress != "overburden":
         floor = None
-    elif floor is None:
-        floor = snow_overburden(ctx)[0]
     if rh.bed_ratio != 1.0 and rh.bed_friction != "coulomb":
         factor = np.where(ctx.moving & (ctx.gap < model.spacing), rh.bed_ratio, 1.0)
     if floor is None and factor is None:

@@ -85,18 +85,16 @@ def viscous_solve(ctx) -> None:
     rh = model.rheology
     friction = None
     if ctx.bed is not None:  # the Coulomb bed's drag k u (physics/bed.py)
+        deceleration = friction_deceleration(ctx.bed_load, rh.tan_delta,
+                                             model.material.density, model.spacing)
         speed = np.linalg.norm(s.velocity, axis=1)
-        friction = np.where(ctx.bed, friction_rate(ctx.bed_load, speed, rh.tan_delta,
-                                                   model.material.density, model.spacing,
+        friction = np.where(ctx.bed, friction_rate(deceleration, speed, model.spacing,
                                                    rh.stress_growth), 0.0)
     u_new, ctx.viscous = implicit_viscous_velocity(s, model, ctx.work, ctx.nb, moving, eta,
                                                    ctx.gap, ctx.dt, ctx.volume, ctx.wall_now,
                                                    friction, ctx.slip_cut)
     if friction is not None:
-        u_new = spend_friction(u_new, ctx.bed, friction,
-                               friction_deceleration(ctx.bed_load, rh.tan_delta,
-                                                     model.material.density, model.spacing),
-                               ctx.dt)
+        u_new = spend_friction(u_new, ctx.bed, friction, deceleration, ctx.dt)
     before = s.position
     s.position = advance(ctx, s.position, u_new - s.velocity)
     s.velocity = u_new
