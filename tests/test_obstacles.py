@@ -152,7 +152,8 @@ def test_avaframe_dam_shapefile_on_the_dem():
                         "path": str(terrain_file("avaframe-testCom1DFA/DEM_PF_Topo.asc")),
                         "extent_m": [2880, 3520, -4110, -3940]},
             "release": [{"type": "polygon",
-                         "path": str(terrain_file("avaframe-testCom1DFA/REL/relParabola.shp"))}],
+                         "path": str(terrain_file("avaframe-testCom1DFA/REL/relParabola.shp")),
+                         "below_one_layer": "one-layer"}],
             "cover": {"thickness_m": 2.0},
             "obstacles": [{"type": "wall", "name": "dam", "path": str(shp),
                            "crest_thickness_m": 4.0}]}

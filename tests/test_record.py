@@ -32,7 +32,7 @@ def test_record_of_a_dem_scenario_has_absolute_data_paths(tmp_path):
     from pathlib import Path
 
     out = tmp_path / "f"
-    assert main(["run", "field-parabola", "--spacing", "3", "--end-time", "0.02", "--quiet",
+    assert main(["run", "field-parabola", "--end-time", "0.02", "--quiet",
                  "--no-figures", "--out", str(out)]) == 0
     sc = load_scenario(str(out / "scenario.toml"))
     assert Path(sc.terrain.path).is_absolute() and Path(sc.terrain.path).exists()

@@ -92,7 +92,7 @@ def test_memory_estimate_matches_built_cases_and_rejects_too_fine_spacing(monkey
 
     for name, change in (("lab-slope-only", {"spacing_m": 0.03}),
                          ("lab-slope-only", {"spacing_m": 0.03, "dim": 2}),
-                         ("field-parabola", {"spacing_m": 3.0}),
+                         ("field-parabola", {}),
                          ("lab-stakes-0.02", {"spacing_m": 0.02})):
         sc = parse_scenario({**load_scenario(name).model_dump(mode="json", exclude_none=True),
                              **change}, name)

@@ -230,20 +230,19 @@ def test_block_releases_must_fit_the_tank():
 
 
 def test_the_snow_as_defined_beside_the_particles_laid_for_it(capsys):
-    # the paper's field set: a 0.25 m cover at l0 = 0.5 m is one layer, 1.81 x its mass
+    # the paper's field set: a 0.25 m cover at l0 = 0.5 m is one sparse layer holding half of
+    # its sites (it was one full layer, 1.81 x the cover's mass); what is left is the DEM
+    # lattice's horizontal spacing: a site per l0^2 of map area, 0.906 of the slope's area
     from snowmps.cli import main
 
     assert main(["check", "field-parabola-paper"]) == 0
     out = capsys.readouterr().out.strip().splitlines()
     m = json.loads(out[-1])["masses"]
-    assert m["cover_particles_kg"] == 216_000 * 320.0 * 0.5 ** 3
-    assert m["cover_particles_kg"] / m["cover_defined_kg"] == pytest.approx(1.81, abs=0.01)
+    assert m["cover_particles_kg"] == 108_000 * 320.0 * 0.5 ** 3
+    assert m["cover_particles_kg"] / m["cover_defined_kg"] == pytest.approx(0.906, abs=0.001)
     assert m["release_particles_kg"] / m["release_defined_kg"] == pytest.approx(0.997,
                                                                                 abs=0.001)
-    assert [line for line in out if "warning" in line] == [
-        "field-parabola-paper: warning: the cover's particles weigh 8.64e+06 kg against "
-        "4.769e+06 kg as defined (1.81 x): its thickness is laid in whole layers of "
-        "spacing_m = 0.5 m; a spacing_m that divides the thickness keeps its mass"]
+    assert [line for line in out if "warning" in line] == []
     # the lab chute's box release is laid exactly: 9,000 particles of 200 kg/m^3 x (1 cm)^3
     from snowmps.case import snow_masses
 

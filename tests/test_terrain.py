@@ -41,7 +41,8 @@ def test_every_dem_reads(name, shape):
 
 
 def _scenario(dem, release, extent, spacing, thickness=None):
-    rel = {"type": "polygon", "path": str(terrain_file(release))}
+    # coarse spacings keep these tests fast: one layer, heavier than a thinner release
+    rel = {"type": "polygon", "path": str(terrain_file(release)), "below_one_layer": "one-layer"}
     if thickness is not None:
         rel["thickness_m"] = thickness
     return {"name": "t", "spacing_m": spacing, "end_time_s": 0.02,
@@ -140,7 +141,7 @@ def test_paper_field_scenario_passes_check(monkeypatch, capsys, tmp_path):
     monkeypatch.chdir(tmp_path)  # the shipped data is found from any folder
     assert main(["check", "field-parabola-paper"]) == 0
     out = capsys.readouterr().out
-    assert "1,226,832 particles" in out and "erodible 216,000" in out
+    assert "1,118,832 particles" in out and "erodible 108,000" in out
 
 
 def test_field_run_writes_rasters_aligned_with_the_dem(tmp_path, monkeypatch):
@@ -156,7 +157,7 @@ def test_field_run_writes_rasters_aligned_with_the_dem(tmp_path, monkeypatch):
     # cell centres on the DEM's cell centres
     assert np.allclose((pft.x - dem.x[0]) / dem.cellsize, np.round((pft.x - dem.x[0])
                                                                    / dem.cellsize))
-    assert np.nanmax(pft.z) > 0.5  # the 1.5 m (2 m at l0 = 2 m) release
+    assert np.nanmax(pft.z) > 0.5  # the 1.5 m release
     tif = tr.read_dem(out / "rasters" / "field-parabola_pfv.tif")
     asc = tr.read_dem(out / "rasters" / "field-parabola_pfv.asc")
     assert np.allclose(tif.z, asc.z, rtol=1e-5, atol=1e-6) and np.nanmax(asc.z) > 0

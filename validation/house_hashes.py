@@ -50,7 +50,11 @@ def _cases():
         "hydrostatic-2d": (lambda: build("hydrostatic", dim=2, spacing=0.02), 0.075),
         "snow-block-3d": (lambda: build("snow-block", dim=3, spacing=0.02), 0.075),
         "lab-chute-3d": (scenario("lab-slope-only", spacing_m=0.04), 0.1),
-        "dem-field-parabola": (scenario("field-parabola", spacing_m=3.0), 0.3),
+        # l0 = 3 m lays the 1.5 m release as one layer (1.99 x its mass), as it did when the
+        # hashes were taken; below_one_layer says so now that a thin release is refused
+        "dem-field-parabola": (scenario("field-parabola", spacing_m=3.0, release=[dict(
+            type="polygon", path="terrain/avaframe-testCom1DFA/REL/relParabola.shp",
+            below_one_layer="one-layer")]), 0.3),
         "periodic-coulomb-layer": (lambda: slope_layer(dim=2, spacing=0.01, slope_deg=35.0),
                                    0.05),
         "erodible-cover": (lambda: covered_slope(dim=2, spacing=0.01, slope_deg=35.0,

@@ -168,6 +168,16 @@ def profile_cover_2d(xs, zs, spacing: float, thickness: float, x_range=None):
     return pts
 
 
+def profile_layer_2d(xs, zs, spacing: float, offset: float):
+    """One layer of points ``offset`` m above a 2D bed profile along its normal, in order along
+    the bed (points crowding closer than l0/2 on the inside of a bend dropped). Returns
+    positions (n, 3), y = 0."""
+    surface, normal = profile_surface_2d(xs, zs, spacing)
+    pts = surface + offset * normal
+    keep = thin_out(pts, 0.5 * spacing)
+    return np.column_stack([pts[keep, 0], np.zeros(keep.sum()), pts[keep, 1]])
+
+
 def thin_out(points: np.ndarray, distance: float) -> np.ndarray:
     """Mask keeping each point unless it is closer than ``distance`` to an earlier kept one."""
     from scipy.spatial import cKDTree

@@ -13,7 +13,8 @@ from pathlib import Path
 import numpy as np
 
 from ..case import Case, Grid, Raster, snow_masses
-from ..geometry import profile_cover_2d, rotated_block, thin_out, wall_layout
+from ..geometry import (profile_cover_2d, profile_layer_2d, rotated_block, thin_out,
+                        wall_layout)
 from ..model import MPSModel
 from ..params import declarations, scenario_key
 from ..physics.erosion import ErosionDeposition
@@ -24,6 +25,7 @@ from ..walls import geometry as wall_geometry, prepare_state
 from ..state import Kind, ParticleState
 from .chute import _across, chute_geometry, chute_profile, chute_walls
 from .errors import ScenarioError
+from .layering import check_release_thickness, cover_layers, evenly_spread
 from .ground import ChuteGround, DemGround
 from .obstacles import BUILDERS, PLACED_ON_CHUTE, chute_bodies, check_apart, overlaps, place
 from .paths import resolve_path
@@ -54,8 +56,9 @@ def _table(group, table) -> dict:
             for name, (p, _) in declarations(group).items()}
 
 
-def _release(r, t, slope_deg, width, l0, dim, lift):
+def _release(r, t, slope_deg, width, l0, dim, lift, what="release"):
     a = np.radians(slope_deg)
+    check_release_thickness(r.thickness_m, l0, what, r.below_one_layer)
     if r.distance_from_top_m + r.length_m > t.slope_length_m + 1e-9:
         raise ScenarioError(f"release: distance_from_top_m + length_m = "
                             f"{r.distance_from_top_m + r.length_m:g} m is beyond the slope "
@@ -162,19 +165,17 @@ def _build_chute_case(sc: Scenario, base_dir: Path | None) -> Case:
     lift = 0.0
     if sc.cover is not None:
         c = sc.cover
-        cover = _across(profile_cover_2d(xs[1:-1], zs[1:-1], l0, c.thickness_m,
-                                         (c.from_x_m, c.to_x_m)), width, l0, dim)
-        if c.path is not None or c.coordinates_m is not None:
-            if dim == 2:
-                raise ScenarioError("cover: polygons need dim = 3 (in 2D use from_x_m, to_x_m)")
-            cover = cover[_in_cover_polygons(c, base_dir, cover[:, 0], cover[:, 1])]
+        if dim == 2 and (c.path is not None or c.coordinates_m is not None):
+            raise ScenarioError("cover: polygons need dim = 3 (in 2D use from_x_m, to_x_m)")
+        cover, slots = _chute_cover(c, xs[1:-1], zs[1:-1], width, l0, dim, base_dir)
         if len(obstacle_pts):
             cover = cover[_far_from(cover, obstacle_pts, 0.5 * l0)
                           & ~overlaps(cover, placed, l0)]
         if c.from_x_m <= l0 < c.to_x_m:
-            lift = round(c.thickness_m / l0) * l0
+            lift = slots * l0
 
-    snow = np.vstack([_release(r, t, t.slope_deg, width, l0, dim, lift) for r in sc.release])
+    snow = np.vstack([_release(r, t, t.slope_deg, width, l0, dim, lift, f"release.{k}")
+                      for k, r in enumerate(sc.release)])
     if len(obstacle_pts) and not (_far_from(snow, obstacle_pts, 0.5 * l0).all()
                                   and not overlaps(snow, placed, l0).any()):
         raise ScenarioError("release overlaps an obstacle; move the obstacle or the release")
@@ -283,14 +284,20 @@ def _build_dem_case(sc: Scenario, base_dir: Path | None, dem) -> Case:
         check_apart([pl.points for pl in placed], [o.name for o in sc.obstacles], l0)
         gx, gy = tr.lattice_xy(t.extent_m, l0)
         cover = np.zeros((0, 3))
-        cover_layers = 0
+        slots = 0
         if sc.cover is not None:
             c = sc.cover
             sel = (gx >= c.from_x_m) & (gx < c.to_x_m)
             if c.path is not None or c.coordinates_m is not None:
                 sel &= _in_cover_polygons(c, base_dir, gx, gy, dem)
-            cover = tr.layer_on_surface(surface, gx[sel], gy[sel], l0, c.thickness_m, "cover")
-            cover_layers = int(np.floor(c.thickness_m / l0 + 0.5))
+            full, fraction = cover_layers(c.thickness_m, l0, c.partial_layer)
+            slots = full + (fraction > 0)  # layer-major: the sparse top layer comes last
+            cover = tr.layer_on_surface(surface, gx[sel], gy[sel], l0, slots * l0, "cover")
+            if fraction:
+                keep = np.ones(len(cover), bool)
+                ix, iy = np.round((gx[sel] - gx.min()) / l0), np.round((gy[sel] - gy.min()) / l0)
+                keep[full * int(sel.sum()):] = evenly_spread(fraction, ix, iy)
+                cover = cover[keep]
         snow = []
         for k, r in enumerate(sc.release):
             if r.type != "polygon":
@@ -312,10 +319,11 @@ def _build_dem_case(sc: Scenario, base_dir: Path | None, dem) -> Case:
                     raise ScenarioError(f"release.{k}: the polygon holds no lattice point of "
                                         f"the terrain extent (is it off the terrain, or "
                                         f"smaller than l0 = {l0} m?)")
-                total = cover_layers * l0 + thickness if cover_layers else thickness
+                check_release_thickness(thickness, l0, f"release.{k}", r.below_one_layer)
+                total = slots * l0 + thickness if slots else thickness
                 block = tr.layer_on_surface(surface, gx[sel], gy[sel], l0, total, f"release.{k}")
-                # layer-major order: the first cover_layers layers are the cover's place
-                snow.append(block[cover_layers * int(sel.sum()):])
+                # layer-major order: the first layers are the cover's place
+                snow.append(block[slots * int(sel.sum()):])
         snow = np.vstack(snow)
         snow = snow[thin_out(snow, 0.5 * l0)]  # layers along converging normals crowd
         if len(cover):
@@ -384,6 +392,31 @@ def _terrain_geometry(dem, extent, margin):
     lo = np.array([xmin - margin, ymin - margin, float(inner.min()) - margin])
     hi = np.array([xmax + margin, ymax + margin, np.inf])
     return wall_geometry.WallGeometry([body], (lo, hi))
+
+
+def _chute_cover(c, xs, zs, width, l0, dim, base_dir):
+    """The erodible cover on the chute's bed profile (xs, zs) and the number of layer slots it
+    takes (a release over it starts above them): its full layers and, for the thickness short
+    of a whole layer, a sparse top layer (scenario/layering.py)."""
+    full, fraction = cover_layers(c.thickness_m, l0, c.partial_layer)
+    polygons = c.path is not None or c.coordinates_m is not None
+    parts = []
+    if full:
+        pts = _across(profile_cover_2d(xs, zs, l0, full * l0, (c.from_x_m, c.to_x_m)),
+                      width, l0, dim)
+        parts.append(pts[_in_cover_polygons(c, base_dir, pts[:, 0], pts[:, 1])]
+                     if polygons else pts)
+    if fraction:
+        top = profile_layer_2d(xs, zs, l0, (full + 0.5) * l0)  # in order along the bed
+        pts = _across(top, width, l0, dim)
+        across = 1 if dim == 2 else len(pts) // len(top)
+        i, j = np.repeat(np.arange(len(top)), across), np.tile(np.arange(across), len(top))
+        sel = (pts[:, 0] >= c.from_x_m) & (pts[:, 0] < c.to_x_m)
+        if polygons:
+            sel &= _in_cover_polygons(c, base_dir, pts[:, 0], pts[:, 1])
+        pts, i, j = pts[sel], i[sel], j[sel]
+        parts.append(pts[evenly_spread(fraction, i, j if dim == 3 else None)])
+    return (np.vstack(parts) if parts else np.zeros((0, 3))), full + (fraction > 0)
 
 
 def _in_cover_polygons(c, base_dir, x, y, dem=None) -> np.ndarray:

@@ -20,6 +20,7 @@ import numpy as np
 from ..geometry import inner_wall_layers_needed, wall_layers_needed
 from ..memory import BYTES_PER_PARTICLE, available_memory, finest_spacing_that_fits
 from .errors import ScenarioError
+from .layering import laid_thickness
 from .paths import resolve_path
 from .schema import Scenario
 
@@ -176,7 +177,11 @@ def _cover_area(sc: Scenario, base_dir: Path | None, dem=None) -> float:
         return cover_area
     xs, zs = chute_profile(t.slope_deg, t.slope_length_m, t.runout_length_m,
                            t.side_wall_height_m)
-    bed = float(np.hypot(np.diff(xs), np.diff(zs)).sum()) - 2 * t.side_wall_height_m
+    bx, bz = np.asarray(xs[1:-1], float), np.asarray(zs[1:-1], float)  # slope and runout
+    lo = np.clip(sc.cover.from_x_m, bx[:-1], bx[1:])
+    hi = np.clip(sc.cover.to_x_m, bx[:-1], bx[1:])
+    # each segment's length times the share of its horizontal extent the cover's x range holds
+    bed = float((np.hypot(np.diff(bx), np.diff(bz)) * (hi - lo) / np.diff(bx)).sum())
     return bed * (1.0 if dim == 2 else t.width_m)
 
 
@@ -237,9 +242,9 @@ def estimate_particles(sc: Scenario, base_dir: Path | None = None, dem=None) -> 
             bed = t.width_m + 2 * layers * l0
             walls = layers * path * (bed + 2 * t.side_wall_height_m) / l0 ** 2
     cover = 0.0
-    if sc.cover is not None:  # whole layers, at least one
-        cover = (_cover_area(sc, base_dir, dem) * whole_layers(sc.cover.thickness_m, l0)
-                 / l0 ** dim)
+    if sc.cover is not None:  # as laid (scenario/layering.py)
+        cover = (_cover_area(sc, base_dir, dem)
+                 * laid_thickness(sc.cover.thickness_m, l0, sc.cover.partial_layer) / l0 ** dim)
     snow = _release_volume(sc, base_dir) / l0 ** dim
     solids = sum(_obstacle_volume(o, k, sc, base_dir, layers, dem)
                  for k, o in enumerate(sc.obstacles)) / l0 ** dim
