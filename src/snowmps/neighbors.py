@@ -232,7 +232,9 @@ def cell_grid(position: np.ndarray, cell_size: float, period=None, lo=None):
         origin[k] = lo[k]
         shape[k] = ncell
         size[k] = period[k] / ncell
-    if np.prod(shape.astype(np.float64)) > 8 * max(len(position), 1) + 1e6:
+    # a guard against particles thrown far away, not a limit of the method: surface walls
+    # leave a field track's snow and cover spread over kilometres (1e7 cells: 80 MB)
+    if np.prod(shape.astype(np.float64)) > 8 * max(len(position), 1) + 1e7:
         raise ValueError(
             "particles spread over too large a region for a dense cell grid "
             f"({shape.tolist()} cells of {cell_size:g} m); check for particles far outside "
