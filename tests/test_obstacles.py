@@ -412,6 +412,20 @@ def test_mesh_dropped_onto_a_slope_matches_a_box(tmp_path):
     under = (surface.elevation(pa[:, 0], pa[:, 1]) - pa[:, 2]) * np.cos(np.radians(30))
     assert under.max() == pytest.approx((LAYERS - 0.5) * l0, abs=0.5 * l0)
     assert no_close_pairs(a, l0, 0.45)
+    # as surfaces: the box is one body, its top 3 m over the highest ground under it
+    # (lattice columns); the mesh is refused in one line
+    surf = {"walls": "surface"}
+    case = build_case(parse_scenario({**dem_scenario(dem, [box]), "numerics": surf}))
+    body = case.walls.bodies[1]
+    assert [b.tag for b in case.walls.bodies] == [-1, 0] and case.walls.thinnest == 3.0
+    lo, hi = body.bounds
+    assert np.allclose([lo[0], lo[1], hi[0], hi[1]], [30, 18, 33, 21])
+    assert hi[2] == pytest.approx(pb[:, 2].max() + 0.5 * l0, abs=l0)
+    assert lo[2] < surface.elevation(np.array([33.0]), np.array([21.0]))[0]  # into the ground
+    toml.write_text(tomli_w.dumps({**scenario, "numerics": surf}))
+    with pytest.raises(ScenarioError, match=r"obstacles.0 \(m\): mesh obstacles are not yet "
+                                            "surfaces"):
+        build_case(load_scenario(str(toml)), tmp_path)
 
 
 # --- obstacles on DEM terrain ----------------------------------------------------------------
@@ -480,3 +494,150 @@ def test_builtin_dam_scenario_builds(monkeypatch, tmp_path):
     assert s["obstacles"]["dam"] > 1000 and s["counts"]["moving"] > 0
     recorded = case.parameters["scenario"]["obstacles"][0]["path"]
     assert Path(recorded).is_absolute() and Path(recorded).is_file()
+
+
+def _union_distance(geometry, points):
+    """The signed distance of the union of the geometry's bodies at ``points``."""
+    from snowmps.walls.geometry import body_distance
+
+    arrays = geometry.arrays()[:7]
+    phi = np.full(len(points), np.inf)
+    for b in range(len(geometry.bodies)):
+        phi = np.minimum(phi, [body_distance(b, *x, *arrays)[0] for x in points])
+    return phi
+
+
+def _surface_dam(data):
+    data = copy.deepcopy(data)
+    data["numerics"] = {"walls": "surface"}
+    return build_case(parse_scenario(data))
+
+
+@pytest.mark.parametrize("bend", [False, True])
+def test_a_wall_as_surface_bodies_is_the_solid_of_its_particles(tmp_path, bend):
+    """A wall at height_m above a DEM, 45 deg faces, as surface bodies: the same solid as
+    the particle model's (WallShape.inside) wherever a point is more than 0.3 l0 from its
+    surface. Straight, across the foot of a 30 deg slope (the crest follows the terrain:
+    pieces straight to l0/4); bent by 30 deg on the flat, where the mitred outer corner adds
+    solid that the round join has not, and only near the vertex. The state holds the snow
+    only; the bodies carry the wall's tag."""
+    from snowmps.walls.surface import SurfaceWalls
+
+    dem = write_slope_dem(tmp_path / "slope.asc")
+    l0, h, c = 0.5, 2.0, 1.0
+    # straight: across the slope's foot at x = 40 (the crest bends there); bent: on the flat
+    line = [[30, 10], [50, 30]] if not bend else [[45, 8], [45, 20], [45 + 12 * np.sin(
+        np.radians(30)), 20 + 12 * np.cos(np.radians(30))]]
+    wall = {"type": "wall", "name": "w", "points_m": line, "height_m": h,
+            "crest_thickness_m": 2 * c, "upstream_slope_deg": 45.0,
+            "downstream_slope_deg": 45.0}
+    case = _surface_dam(dem_scenario(dem, [wall]))
+    s = case.state
+    assert set(np.unique(s.kind)) <= {Kind.MOVING, Kind.ERODIBLE}
+    walls = case.walls
+    tags = [b.tag for b in walls.bodies]
+    assert tags[0] == -1 and set(tags[1:]) == {0}
+    assert len(tags) >= 3 if not bend else len(tags) == 4  # pieces (the crest bends), joint
+    assert walls.thinnest == 2 * c
+    # the particle model's solid, sampled around the wall above the ground
+    from snowmps.scenario.ground import DemGround
+    from snowmps.scenario.wall import Line, WallShape
+
+    surface = tr.Surface(tr.read_dem(dem))
+    ground = DemGround(surface, [2.0, 70.0, 2.0, 38.0], l0, LAYERS)
+    shape = WallShape(Line(np.asarray(line, float), None, None), h, 2 * c, 45.0, 45.0, ground,
+                      "w")
+    rng = np.random.default_rng(1)
+    lo = np.maximum(np.min(line, axis=0) - 8, 1.0)
+    hi = np.minimum(np.max(line, axis=0) + 8, [79.0, 39.0])  # inside the 80 x 40 m DEM
+    xy = rng.uniform(lo, hi, (6000, 2))
+    zg = surface.elevation(xy[:, 0], xy[:, 1])
+    pts = np.column_stack([xy, zg + rng.uniform(0.05, h + 1.0, len(xy))])
+    phi = _union_distance(walls, pts)
+    inside = shape.inside(pts)
+    clear = np.abs(phi) > 0.3 * l0
+    wrong = clear & ((phi < 0) != inside)
+    assert inside.sum() > 300
+    if not bend:
+        assert not wrong.any()
+    else:  # only solid added at the outer corner, within the mitre's reach of the vertex
+        assert not (wrong & inside).any()
+        vertex = np.asarray(line[1])
+        assert wrong.sum() < 0.01 * inside.sum()
+        foot = c + h  # the wall's half-width at its foot on the flat (45 deg faces)
+        tip = foot / np.cos(np.radians(15))  # the mitre's tip: half the 30 deg bend
+        assert (np.hypot(*(xy[wrong] - vertex).T) <= tip + 1e-9).all()
+        # on the outer bisector, beyond both pieces' ends: solid in both (the joint's body)
+        ta, tb = np.diff(np.asarray(line, float), axis=0) / 12.0
+        out = np.array([-ta[1] - tb[1], ta[0] + tb[0]])  # turns right: the outer side is left
+        q = vertex + 0.9 * foot * out / np.linalg.norm(out)
+        probe = np.array([[*q, 0.2]])
+        assert shape.inside(probe)[0] and _union_distance(walls, probe)[0] < 0
+    assert isinstance(SurfaceWalls(case.model, walls), SurfaceWalls)
+
+
+def test_avaframe_dam_as_surface_follows_its_crest_elevations():
+    """DAM/dam.shp (PolyLineZ): one polytope per segment and one at the bend; on the line, where the crest is
+    above the ground, the surface is at the file's crest elevation (interpolated)."""
+    import shapefile
+
+    shp = terrain_file("avaframe-testCom1DFA/DAM/dam.shp")
+    line = shapefile.Reader(str(shp)).shapes()[0]
+    xy, zc = np.asarray(line.points), np.asarray(line.z)
+    data = {"name": "t", "spacing_m": 1.5, "end_time_s": 0.02,
+            "terrain": {"type": "dem",
+                        "path": str(terrain_file("avaframe-testCom1DFA/DEM_PF_Topo.asc")),
+                        "extent_m": [2880, 3520, -4110, -3940]},
+            "release": [{"type": "polygon",
+                         "path": str(terrain_file("avaframe-testCom1DFA/REL/relParabola.shp"))}],
+            "obstacles": [{"type": "wall", "name": "dam", "path": str(shp),
+                           "crest_thickness_m": 4.0}]}
+    case = _surface_dam(data)
+    assert [b.tag for b in case.walls.bodies] == [-1, 0, 0, 0]  # 2 segments, 1 joint
+    surface = tr.Surface(tr.read_dem(terrain_file("avaframe-testCom1DFA/DEM_PF_Topo.asc")))
+    f = np.linspace(0.02, 0.98, 25)
+    on = np.vstack([a + f[:, None] * (b - a) for a, b in zip(xy[:-1], xy[1:])])
+    crest = np.concatenate([za + f * (zb - za) for za, zb in zip(zc[:-1], zc[1:])])
+    up = crest > surface.elevation(on[:, 0], on[:, 1]) + 0.5
+    assert up.sum() > 10
+    for dz, sign in ((0.2, 1), (-0.2, -1)):  # just above the crest outside, just below inside
+        phi = _union_distance(case.walls, np.column_stack([on[up], crest[up] + dz]))
+        assert (np.sign(phi) == sign).all()
+        assert np.allclose(np.abs(phi), 0.2, atol=0.05)
+    assert case.obstacles == ("dam",)
+    first, last = case.walls.extent(0, case.flow_direction)
+    assert np.isfinite(first) and last > first
+
+
+def test_a_surface_dam_on_a_dem_holds_a_water_surge_and_takes_its_force(tmp_path):
+    """A 2 m water column released 1.5 m before a vertical 5 m dam on the DEM's flat part, l0
+    = 0.5 m, surface walls, 1 s: the surge runs up the dam and is held (no particle beyond
+    its upstream face), and the dam's reported peak force points downstream."""
+    from snowmps.simulation import Simulation
+
+    dem = write_slope_dem(tmp_path / "slope.asc")
+    wall = {"type": "wall", "name": "dam", "points_m": [[50, 5], [50, 35]], "height_m": 5.0,
+            "crest_thickness_m": 1.0}
+    data = dem_scenario(dem, [wall], release=[[44, 17], [48, 17], [48, 23], [44, 23]],
+                        thickness=2.0)
+    data.update(end_time_s=1.0, numerics={"walls": "surface"}, erosion={"enabled": False},
+                snow={"rheology": "newtonian", "density_kg_m3": 1000.0,
+                      "plastic_viscosity_pa_s": 0.001, "friction_angle_deg": 0.0})
+    case = build_case(parse_scenario(data))
+    reach, force = [], []
+
+    def record(sim, info):
+        reach.append(sim.state.position[:, 0].max())
+        f, _ = sim.work.walls.obstacle_forces(sim.state, sim.work.neighbors, sim.model,
+                                              sim.work.period, 1)
+        force.append(f[0].copy())
+
+    out = Simulation(case, None, progress=False, callbacks=[record]).run()
+    assert max(reach) > 49.0  # the surge reached the dam's face (x = 49.5)
+    assert max(reach) < 49.5 and out["mass_balance"]["removed_particles"]["moving"] == 0
+    force = np.array(force)
+    peak = force[np.argmax(np.linalg.norm(force, axis=1))]
+    # downstream, and of the order of the column's hydrostatic thrust on its 6 m width
+    hydrostatic = 0.5 * 1000.0 * 9.81 * 2.0 ** 2 * 6.0
+    assert peak[0] > 0.2 * hydrostatic and abs(peak[1]) < 0.2 * peak[0]
+    assert out["obstacles"]["dam"]["peak_force_N"] == pytest.approx(np.linalg.norm(peak))

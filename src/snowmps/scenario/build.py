@@ -27,7 +27,8 @@ from .chute import _across, chute_geometry, chute_profile, chute_walls
 from .errors import ScenarioError
 from .layering import check_release_thickness, cover_layers, evenly_spread
 from .ground import ChuteGround, DemGround
-from .obstacles import BUILDERS, PLACED_ON_CHUTE, chute_bodies, check_apart, overlaps, place
+from .obstacles import (BASE, BUILDERS, PLACED_ON_CHUTE, check_apart, chute_bodies, overlaps,
+                        place, thinnest)
 from .paths import resolve_path
 from .terrain import check_crs
 from .resources import (BYTES_PER_PARTICLE, available_memory, check_memory, defined_snow,
@@ -131,6 +132,7 @@ def _build_chute_case(sc: Scenario, base_dir: Path | None) -> Case:
     parts = []  # (positions, kinds, depths, tags)
     names = []
     placed = []  # walls and meshes, with their bodies (obstacles.place)
+    placed_at = {}  # obstacle index -> its entry in placed
     for k, o in enumerate(sc.obstacles):
         if dim == 2:  # the x-z strip is one particle wide: every obstacle would span it
             raise ScenarioError(f"obstacles.{k} ({o.name}): {o.type} obstacles need dim = 3 "
@@ -139,6 +141,7 @@ def _build_chute_case(sc: Scenario, base_dir: Path | None) -> Case:
         if o.type in PLACED_ON_CHUTE:
             placed.append(place(o, k, ChuteGround(width, x1, x_end, l0), l0, inner, layers,
                                 base_dir))
+            placed_at[k] = placed[-1]
             p, kd, dp = placed[-1].points, placed[-1].kind, placed[-1].depth
         else:
             if hasattr(o, "position_x_m") and not (x1 <= o.position_x_m < x_end):
@@ -156,10 +159,9 @@ def _build_chute_case(sc: Scenario, base_dir: Path | None) -> Case:
     geometry = chute_geometry(xs, zs, width, dim, model.re_laplacian)
     if model.walls.wall_model == "surface":
         for k, o in enumerate(sc.obstacles):
-            geometry.bodies += chute_bodies(o, k, width, dim)
-        geometry.thinnest = min([b.thickness_m for b in sc.obstacles if b.type == "board"]
-                                + [b.diameter_m for b in sc.obstacles if b.type == "stakes"]
-                                + [np.inf])
+            geometry.bodies += (placed_at[k].bodies(k, o.name, BASE) if k in placed_at
+                                else chute_bodies(o, k, width, dim))
+        geometry.thinnest = thinnest(sc.obstacles)
 
     cover = np.zeros((0, 3))
     lift = 0.0
@@ -271,10 +273,6 @@ def _build_dem_case(sc: Scenario, base_dir: Path | None, dem) -> Case:
         surfaces = model.walls.wall_model == "surface"
         if surfaces:  # the terrain as a height field: no wall particles at all
             walls, wall_kind, wall_depth = np.zeros((0, 3)), np.zeros(0, np.int8), np.zeros(0)
-            for k, o in enumerate(sc.obstacles):
-                raise ScenarioError(f"obstacles.{k} ({o.name}): {o.type} obstacles on DEM "
-                                    "terrain are not yet surfaces; use [numerics] walls = "
-                                    "\"particles\"")
         else:
             walls, wall_kind, wall_depth = tr.terrain_walls(surface, t.extent_m, l0, layers,
                                                             inner)
@@ -370,16 +368,18 @@ def _build_dem_case(sc: Scenario, base_dir: Path | None, dem) -> Case:
                 front_percentile=sc.output.front_percentile,
                 stop_at_rest=sc.output.stop_at_rest_s, rest_fraction=sc.output.rest_fraction,
                 flow_direction=down, front_origin=float(c @ down), raster=Raster(grid, cos),
-                walls=_terrain_geometry(dem, t.extent_m, model.re_laplacian),
+                walls=_terrain_geometry(dem, t.extent_m, model.re_laplacian, sc.obstacles,
+                                        placed if surfaces else []),
                 obstacles=tuple(o.name for o in sc.obstacles),
                 parameters=dict(scenario=resolved(sc, base_dir),
                                 wall_layers=layers, dem=str(t.path),
                                 dem_cellsize_m=dem.cellsize))
 
 
-def _terrain_geometry(dem, extent, margin):
-    """The DEM under the extent (and a margin of cells) as a height-field body; the domain is
-    the extent over the terrain's heights there."""
+def _terrain_geometry(dem, extent, margin, obstacles=(), placed=()):
+    """The DEM under the extent (and a margin of cells) as a height-field body, and the
+    ``placed`` obstacles as theirs (they reach down to below the lowest terrain, where the
+    height field hides them); the domain is the extent over the terrain's heights there."""
     xmin, xmax, ymin, ymax = extent
     cs = dem.cellsize
     pad = margin + 2 * cs
@@ -388,10 +388,12 @@ def _terrain_geometry(dem, extent, margin):
     z = dem.z[iy[0]:iy[-1] + 1, ix[0]:ix[-1] + 1]
     inner = z[np.isfinite(z)]
     z = np.where(np.isfinite(z), z, inner.max() if inner.size else 0.0)  # outside the reach
-    body = wall_geometry.height_field(dem.x[ix[0]], dem.y[iy[0]], cs, z)
+    bodies = [wall_geometry.height_field(dem.x[ix[0]], dem.y[iy[0]], cs, z)]
     lo = np.array([xmin - margin, ymin - margin, float(inner.min()) - margin])
     hi = np.array([xmax + margin, ymax + margin, np.inf])
-    return wall_geometry.WallGeometry([body], (lo, hi))
+    for k, (o, pl) in enumerate(zip(obstacles, placed)):
+        bodies += pl.bodies(k, o.name, float(inner.min()) - margin)
+    return wall_geometry.WallGeometry(bodies, (lo, hi), thinnest(obstacles if placed else ()))
 
 
 def _chute_cover(c, xs, zs, width, l0, dim, base_dir):

@@ -198,6 +198,11 @@ class MeshShape:
         if on_terrain:
             self.corners = self._dropped()
 
+    def bodies(self, tag: int, name: str, bottom: float) -> list:
+        """Not yet: a mesh as a surface would be a distance grid (walls/geometry.py)."""
+        raise ScenarioError(f"{self.what}: mesh obstacles are not yet surfaces; use "
+                            "[numerics] walls = \"particles\"")
+
     def _axes(self):
         lo, hi = self.corners.reshape(-1, 3).min(axis=0), self.corners.reshape(-1, 3).max(axis=0)
         return self.ground.axes(lo[:2] - self.l0, hi[:2] + self.l0)

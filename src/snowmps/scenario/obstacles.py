@@ -138,6 +138,23 @@ def chute_bodies(o, k, width, dim) -> list:
                         "use [numerics] walls = \"particles\"")
 
 
+def thinnest(obstacles) -> float:
+    """The smallest thickness (m) of the obstacles' bodies, the step of the surface walls'
+    swept keep-out test (walls/surface.py): a board's thickness, a stake's diameter, a wall's
+    crest, a box's smallest side; inf without obstacles."""
+    sizes = [np.inf]
+    for o in obstacles:
+        if o.type == "board":
+            sizes.append(o.thickness_m)
+        elif o.type == "stakes":
+            sizes.append(o.diameter_m)
+        elif o.type == "wall":
+            sizes.append(o.crest_thickness_m)
+        elif o.type == "box":
+            sizes.append(float(np.min(np.subtract(o.hi_m, o.lo_m))))
+    return float(min(sizes))
+
+
 class BoxOnGround:
     """A box on DEM terrain: x, y are map coordinates, z heights above the highest terrain
     point under its footprint (the lattice columns inside it). ``lo_m[2] = 0`` stands on the
@@ -170,6 +187,15 @@ class BoxOnGround:
         out[plan] = (z[plan] <= self.top) & (z[plan] >= self._floor(points[plan, :2]))
         return out
 
+    def bodies(self, tag: int, name: str, bottom: float) -> list:
+        """The box as one surface-wall body: a standing box reaches down to ``bottom`` (below
+        the ground; the terrain's body covers the part under it), a floating one is itself."""
+        from ..walls import geometry as g
+
+        z0 = bottom if self.standing else self.bottom
+        return [g.box([self.lo[0], self.lo[1], z0], [self.hi[0], self.hi[1], self.top],
+                      tag=tag, name=name)]
+
     def particles(self, l0, inner, layers):
         col, z = levels(self._floor(self.cols), np.full(len(self.cols), self.top), l0)
         pts = np.column_stack([self.cols[col], z])
@@ -182,12 +208,15 @@ class BoxOnGround:
 
 @dataclass(frozen=True)
 class Placed:
-    """A solid obstacle's particles and its body (for the particles it displaces)."""
+    """A solid obstacle's particles, its body (for the particles it displaces) and its
+    surface-wall bodies: ``bodies(tag, name, bottom)``, ``bottom`` a height under the ground
+    beneath it (walls/geometry.py)."""
 
     points: np.ndarray
     kind: np.ndarray
     depth: np.ndarray
     inside: Callable[[np.ndarray], np.ndarray]
+    bodies: Callable[[int, str, float], list]
 
 
 PLACED_ON_CHUTE = ("wall", "mesh")  # the chute's own builders (BUILDERS) do the rest
@@ -210,7 +239,7 @@ def place(o, k, ground, l0, inner, layers, base_dir: Path | None) -> Placed:
         raise ScenarioError(f"{what}: {o.type} obstacles stand across the lab chute's width; "
                             "on DEM terrain use a wall, a box or a mesh")
     p, kind, depth = shape.particles(l0, inner, layers)
-    return Placed(p, kind, depth, shape.inside)
+    return Placed(p, kind, depth, shape.inside, shape.bodies)
 
 
 def _wall(o, k, ground, base_dir, what):

@@ -203,3 +203,95 @@ class WallShape:
         for sign, beta in ((1.0, self.beta[0]), (-1.0, self.beta[1])):
             dist.append((zc - z) * np.cos(beta) - (sign * o - self.c) * np.sin(beta))
         return finish(pts, np.min(dist, axis=0), self.ground, l0, inner, layers, self.what)
+
+    # -- as surface-wall bodies (walls/geometry.py)
+    def _crest_at(self, s):
+        """Crest elevation at arclength ``s`` along the line."""
+        if self.crest_z is not None:
+            return np.interp(s, self.s0, self.crest_z)
+        seg = np.clip(np.searchsorted(self.s0, s, side="right") - 1, 0, len(self.seg_len) - 1)
+        foot = self.xy[seg] + (s - self.s0[seg])[:, None] * self.t[seg]
+        return self.ground.elevation(foot, self.what) + self.height
+
+    def _pieces(self, i, tolerance):
+        """Arclengths that split segment ``i`` into pieces along which the crest is straight
+        to within ``tolerance`` (a PolyLineZ's crest is straight between its vertices; a
+        crest at height_m above the terrain follows the terrain)."""
+        a, b = self.s0[i], self.s0[i + 1]
+        if self.crest_z is not None:
+            return [a, b]
+        cuts = [a, b]
+        for _ in range(10):  # bisect the pieces whose crest bends more than the tolerance
+            new = [cuts[0]]
+            for lo, hi in zip(cuts[:-1], cuts[1:]):
+                s = np.linspace(lo, hi, max(3, int(np.ceil((hi - lo) / tolerance)) + 1))
+                z = self._crest_at(s)
+                straight = z[0] + (z[-1] - z[0]) * (s - lo) / (hi - lo)
+                if np.abs(z - straight).max() > tolerance and hi - lo > 2 * tolerance:
+                    new.append(0.5 * (lo + hi))
+                new.append(hi)
+            if len(new) == len(cuts):
+                break
+            cuts = new
+        return cuts
+
+    def bodies(self, tag: int, name: str, bottom: float) -> list:
+        """The wall as convex polytopes (the surface wall model): one per straight piece of
+        the crest, under the crest plane, behind the two face planes (module docstring:
+        (z_c - z) cos(beta) >= (+-o - c) sin(beta), with z_c linear along the piece),
+        between the piece's ends and above ``bottom`` (m, below the ground under the wall:
+        the union with the terrain's body hides what lies under the ground); and one at each
+        bend (:meth:`_joint`). The line's own two ends are cut square."""
+        from ..walls.geometry import polytope
+
+        out = []
+        for i in range(len(self.seg_len)):
+            t = self.t[i]
+            left = np.array([-t[1], t[0]])
+            cuts = self._pieces(i, 0.25 * self.ground.l0)
+            zc = self._crest_at(np.array(cuts))
+            for j, (s_lo, s_hi) in enumerate(zip(cuts[:-1], cuts[1:])):
+                a = self.xy[i] + (s_lo - self.s0[i]) * t  # the piece's start on the line
+                length = s_hi - s_lo
+                slope = (zc[j + 1] - zc[j]) / length
+                # local frame: s = (x - a).t, o = (x - a).left; rows (n_x, n_y, n_z, c)
+                planes = [[-slope * t[0], -slope * t[1], 1.0, zc[j] - slope * (a @ t)],
+                          [-t[0], -t[1], 0.0, -(a @ t)],
+                          [t[0], t[1], 0.0, length + a @ t],
+                          [0.0, 0.0, -1.0, -bottom]]
+                for side, beta in ((left, self.beta[0]), (-left, self.beta[1])):
+                    planes.append(self._face(side, beta, slope, t, a, zc[j]))
+                out.append(polytope(planes, tag, name))
+        for v in range(1, len(self.seg_len)):
+            joint = self._joint(v, bottom)
+            if joint is not None:
+                out.append(polytope(joint, tag, name))
+        return out
+
+    def _face(self, side, beta, slope, t, a, za):
+        """The plane (n_x, n_y, n_z, c) of the face on ``side`` (a unit vector across the
+        line) of a piece starting at ``a`` with crest za + slope s along ``t``."""
+        sb, cb = np.sin(beta), np.cos(beta)
+        nxy = sb * side - slope * cb * t
+        return [nxy[0], nxy[1], cb, self.c * sb + za * cb + nxy @ a]
+
+    def _joint(self, vertex: int, bottom: float):
+        """The planes of the body that closes the outer side of the bend at ``vertex``: the
+        wedge beyond the end of the piece before it and before the start of the piece after
+        it, under the vertex's crest elevation (level) and behind both outer faces. The
+        particle model's join there is round (the nearest point of the line is the vertex);
+        this one is mitred, a little more solid near the tip. None where the line is
+        straight."""
+        ta, tb = self.t[vertex - 1], self.t[vertex]
+        turn = ta[0] * tb[1] - ta[1] * tb[0]  # > 0: the line bends to the left
+        if abs(turn) < 1e-9 and ta @ tb > 0:
+            return None
+        v = self.xy[vertex]
+        zv = float(self._crest_at(np.array([self.s0[vertex]]))[0])
+        outer, beta = (-1.0, self.beta[1]) if turn > 0 else (1.0, self.beta[0])
+        planes = [[-ta[0], -ta[1], 0.0, -(ta @ v)], [tb[0], tb[1], 0.0, tb @ v],
+                  [0.0, 0.0, 1.0, zv], [0.0, 0.0, -1.0, -bottom]]
+        for t in (ta, tb):
+            side = outer * np.array([-t[1], t[0]])
+            planes.append(self._face(side, beta, 0.0, t, v, zv))
+        return planes
