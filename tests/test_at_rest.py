@@ -48,6 +48,19 @@ def test_a_release_that_never_moved_does_not_count_as_at_rest():
     assert sim.progress.stopped is None and sim.progress.at_rest_since is None
 
 
+def test_snow_that_left_the_domain_is_not_at_rest():
+    """No moving particle left because they were removed beyond the domain: the run ends
+    with "left the domain", not "at rest" (a frictionless sheet ran off the field track)."""
+    sim, check = _fake(0.3), AtRest()
+    sim.progress.peak_kinetic = 1.0
+    sim.state.kind[0] = Kind.ERODIBLE  # a deposit stays; the moving snow is gone
+    check(sim, None)
+    assert sim.progress.stopped is None  # nothing was removed: a deposit at rest
+    sim.progress.removed_total["moving"] = 3
+    check(sim, None)
+    assert sim.progress.stopped == "left the domain"
+
+
 def test_a_cohesive_block_stops_the_run_with_its_final_snapshot(tmp_path):
     # measured: at rest from about 0.41 s, the run ends at 0.61 s of 3 s (451 steps)
     law = Rheology("bingham", adhesive_force=20.0, friction_angle_deg=24.0)

@@ -192,11 +192,16 @@ class AtRest:
     """Ends the run (``progress.stopped = "at rest"``) once the moving snow's kinetic energy has
     stayed at or below ``rest_fraction`` of its peak (``progress.peak_kinetic``, EnergyCheck)
     for ``stop_at_rest`` seconds of simulated time. Only after the snow has moved at all: a
-    release at rest has zero energy and zero peak."""
+    release at rest has zero energy and zero peak. When no moving snow is left because it has
+    left the domain (ParticleRemoval), the run ends at once with ``"left the domain"``: zero
+    energy there is not rest."""
 
     def __call__(self, sim, info) -> None:
         s, p = sim.settings, sim.progress
         if s.stop_at_rest is None or p.peak_kinetic <= 0.0:
+            return
+        if p.removed_total["moving"] > 0 and not (sim.state.kind == Kind.MOVING).any():
+            p.stopped = "left the domain"
             return
         ke = kinetic_energy(sim.state, sim.model.particle_mass)
         if ke > s.rest_fraction * p.peak_kinetic:

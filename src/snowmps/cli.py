@@ -195,8 +195,11 @@ def _finish(sim, out, args) -> int:
         write_report(out, make_figures=False)
         figures += ", report.html"
     if summary.get("stopped"):
-        print(f"the snow came to rest: stopped at t = {summary['stopped_at_s']:.4g} s "
-              f"(end time {summary['end_time_s']:g} s)", file=sys.stderr)
+        why = {"at rest": "the snow came to rest",
+               "left the domain": "no moving snow left: it left the domain"}
+        print(f"{why.get(summary['stopped'], summary['stopped'])}: stopped at t = "
+              f"{summary['stopped_at_s']:.4g} s (end time {summary['end_time_s']:g} s)",
+              file=sys.stderr)
     print(f"finished {summary['steps']} steps in {summary['wall_seconds']:.1f} s; "
           f"results in {out}/ (particles.pvd, timeseries.csv, summary.json{figures})",
           file=sys.stderr)
