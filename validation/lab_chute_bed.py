@@ -56,7 +56,7 @@ def _run(variant: str, out: Path, spacing: float, end_time: float) -> Path:
     summary = run / "summary.json"
     if summary.is_file() and json.loads(summary.read_text()).get("status") == "finished":
         return run
-    cmd = [sys.executable, "-m", "snowmps", "run", str(_scenario(variant, out)), "--spacing",
+    cmd = [sys.executable, "-m", "snowmps.cli", "run", str(_scenario(variant, out)), "--spacing",
            str(spacing), "--end-time", str(end_time), "--out", str(run), "--quiet",
            "--no-figures"]
     subprocess.run(cmd, check=True)
