@@ -416,12 +416,17 @@ def test_mesh_dropped_onto_a_slope_matches_a_box(tmp_path):
     # (lattice columns); the mesh is refused in one line
     surf = {"walls": "surface"}
     case = build_case(parse_scenario({**dem_scenario(dem, [box]), "numerics": surf}))
-    body = case.walls.bodies[1]
     assert [b.tag for b in case.walls.bodies] == [-1, 0] and case.walls.thinnest == 3.0
-    lo, hi = body.bounds
-    assert np.allclose([lo[0], lo[1], hi[0], hi[1]], [30, 18, 33, 21])
-    assert hi[2] == pytest.approx(pb[:, 2].max() + 0.5 * l0, abs=l0)
-    assert lo[2] < surface.elevation(np.array([33.0]), np.array([21.0]))[0]  # into the ground
+    planes = case.walls.bodies[1].planes
+    top = planes[np.argmax(planes[:, 2]), 3]
+    assert top == pytest.approx(pb[:, 2].max() + 0.5 * l0, abs=l0)  # the particles' top
+    ground = surface.elevation(np.array([29.9, 33.1, 31.5]), np.array([19.5, 19.5, 19.5]))
+    probes = np.array([[31.5, 19.5, top + 0.1], [29.9, 19.5, ground[0] + 0.5],
+                       [33.1, 19.5, ground[1] + 0.5], [31.5, 19.5, ground[2] - 0.2]])
+    phi = _union_distance(case.walls, probes)
+    assert phi[:3] == pytest.approx(0.1, abs=0.02) and phi[3] < 0
+    assert case.walls.extent(0, [1.0, 0.0, 0.0]) == pytest.approx((pb[:, 0].min(),
+                                                                   pb[:, 0].max()))
     toml.write_text(tomli_w.dumps({**scenario, "numerics": surf}))
     with pytest.raises(ScenarioError, match=r"obstacles.0 \(m\): mesh obstacles are not yet "
                                             "surfaces"):
@@ -605,8 +610,12 @@ def test_avaframe_dam_as_surface_follows_its_crest_elevations():
         assert (np.sign(phi) == sign).all()
         assert np.allclose(np.abs(phi), 0.2, atol=0.05)
     assert case.obstacles == ("dam",)
-    first, last = case.walls.extent(0, case.flow_direction)
-    assert np.isfinite(first) and last > first
+    # the dam's extent along the flow is its particle shape's (the bodies reach far below the
+    # ground, where the 60 deg faces would widen it)
+    particles = build_case(parse_scenario(data)).state
+    along = particles.position[particles.tag == 0] @ case.flow_direction
+    assert case.walls.extent(0, case.flow_direction) == pytest.approx((along.min(),
+                                                                       along.max()))
 
 
 def test_a_surface_dam_on_a_dem_holds_a_water_surge_and_takes_its_force(tmp_path):

@@ -28,7 +28,7 @@ from .errors import ScenarioError
 from .layering import check_release_thickness, cover_layers, evenly_spread
 from .ground import ChuteGround, DemGround
 from .obstacles import (BASE, BUILDERS, PLACED_ON_CHUTE, check_apart, chute_bodies, overlaps,
-                        place, thinnest)
+                        place, surface_bodies, thinnest)
 from .paths import resolve_path
 from .terrain import check_crs
 from .resources import (BYTES_PER_PARTICLE, available_memory, check_memory, defined_snow,
@@ -159,8 +159,8 @@ def _build_chute_case(sc: Scenario, base_dir: Path | None) -> Case:
     geometry = chute_geometry(xs, zs, width, dim, model.re_laplacian)
     if model.walls.wall_model == "surface":
         for k, o in enumerate(sc.obstacles):
-            geometry.bodies += (placed_at[k].bodies(k, o.name, BASE) if k in placed_at
-                                else chute_bodies(o, k, width, dim))
+            geometry.bodies += (surface_bodies(placed_at[k], k, o.name, BASE)
+                                if k in placed_at else chute_bodies(o, k, width, dim))
         geometry.thinnest = thinnest(sc.obstacles)
 
     cover = np.zeros((0, 3))
@@ -392,7 +392,7 @@ def _terrain_geometry(dem, extent, margin, obstacles=(), placed=()):
     lo = np.array([xmin - margin, ymin - margin, float(inner.min()) - margin])
     hi = np.array([xmax + margin, ymax + margin, np.inf])
     for k, (o, pl) in enumerate(zip(obstacles, placed)):
-        bodies += pl.bodies(k, o.name, float(inner.min()) - margin)
+        bodies += surface_bodies(pl, k, o.name, float(inner.min()) - margin)
     return wall_geometry.WallGeometry(bodies, (lo, hi), thinnest(obstacles if placed else ()))
 
 

@@ -242,6 +242,19 @@ def place(o, k, ground, l0, inner, layers, base_dir: Path | None) -> Placed:
     return Placed(p, kind, depth, shape.inside, shape.bodies)
 
 
+def surface_bodies(pl: Placed, k: int, name: str, bottom: float) -> list:
+    """The surface-wall bodies of placed obstacle ``k``. Their bounds (what the obstacle's
+    extent along the flow is taken from: retained and passed snow) are those of its particle
+    shape, the solid above the ground and its foundation: the bodies themselves reach down to
+    ``bottom``, and a sloping face continued that far would move the obstacle's face upstream."""
+    bodies = pl.bodies(k, name, bottom)
+    if len(pl.points):
+        bounds = (pl.points.min(axis=0), pl.points.max(axis=0))
+        for b in bodies:
+            b.bounds = bounds
+    return bodies
+
+
 def _wall(o, k, ground, base_dir, what):
     from .terrain import check_crs, sidecar_crs
     from .wall import Line, WallShape, check_vertices, face_slopes, read_line
