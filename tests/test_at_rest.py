@@ -84,3 +84,19 @@ def test_the_lab_scenarios_stop_at_rest_and_bad_values_are_one_line_errors():
     with pytest.raises(ScenarioError, match=r"^s\.toml: output\.stop_at_rest_s") as e:
         parse_scenario(data, "s.toml")
     assert "\n" not in str(e.value)
+
+
+def test_the_figures_read_a_snapshot_that_holds_no_particle(tmp_path):
+    """Once all snow has left the domain the snapshot has no points; meshio cannot read such
+    a file, so read_frame answers empty arrays (and the run's figures are drawn)."""
+    from snowmps.output.vtu import SnapshotSeries
+    from snowmps.plots.common import read_frame
+
+    series = SnapshotSeries(tmp_path)
+    full = ParticleState.from_positions(np.ones((2, 3)), np.array([Kind.MOVING, Kind.ERODIBLE],
+                                                                  np.int8), np.zeros(2))
+    a = read_frame(series.write(0.0, full))
+    b = read_frame(series.write(1.0, ParticleState.from_positions(
+        np.zeros((0, 3)), np.zeros(0, np.int8), np.zeros(0))))
+    assert a["points"].shape == (2, 3) and a["snow"].all()
+    assert b["points"].shape == (0, 3) and len(b["kind"]) == len(b["snow"]) == 0

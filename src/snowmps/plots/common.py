@@ -6,6 +6,8 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
+import numpy as np
+
 from ..state import Kind
 
 
@@ -24,7 +26,10 @@ def read_frame(path: Path) -> dict:
     ``mobilised`` field count every erodible particle)."""
     import meshio
 
-
+    if _is_empty(path):  # every particle gone (left the domain): meshio cannot read it
+        none = np.zeros(0, bool)
+        return {"points": np.zeros((0, 3)), "kind": np.zeros(0, np.int8),
+                "speed": np.zeros(0), "snow": none, "deposit": none}
     m = meshio.read(path)
     kind = m.point_data["kind"]
     erodible = kind == Kind.ERODIBLE
@@ -32,3 +37,9 @@ def read_frame(path: Path) -> dict:
     return {"points": m.points, "kind": kind, "speed": m.point_data["speed"],
             "snow": (kind == Kind.MOVING) | erodible,
             "deposit": erodible & (mobilised.astype(bool) if mobilised is not None else True)}
+
+
+def _is_empty(path: Path) -> bool:
+    """Whether a VTU snapshot holds no points (its header says NumberOfPoints="0")."""
+    with open(path, "rb") as f:
+        return re.search(rb'NumberOfPoints="0"', f.read(1024)) is not None
