@@ -650,3 +650,22 @@ def test_a_surface_dam_on_a_dem_holds_a_water_surge_and_takes_its_force(tmp_path
     hydrostatic = 0.5 * 1000.0 * 9.81 * 2.0 ** 2 * 6.0
     assert peak[0] > 0.2 * hydrostatic and abs(peak[1]) < 0.2 * peak[0]
     assert out["obstacles"]["dam"]["peak_force_N"] == pytest.approx(np.linalg.norm(peak))
+
+
+def test_a_wall_on_the_chute_as_surface_bodies():
+    """The oblique deflector of the chute test above with surface walls: no wall particle in
+    the state, the wall one polytope tagged 0 next to the chute's half-spaces, its extent
+    along the chute that of its particle shape, its surface at the crest (0.08 m)."""
+    line = [[4.6, -0.05], [4.75, 0.35]]
+    wall = {"type": "wall", "name": "deflector", "points_m": line, "height_m": 0.08,
+            "crest_thickness_m": 0.04}
+    data = chute_scenario([wall])
+    particles = build_case(parse_scenario(data)).state
+    case = _surface_dam({**data})
+    assert set(np.unique(case.state.kind)) <= {Kind.MOVING}
+    assert [b.tag for b in case.walls.bodies].count(0) == 1
+    along = particles.position[particles.tag == 0, 0]
+    assert case.walls.extent(0, [1.0, 0.0, 0.0]) == pytest.approx((along.min(), along.max()))
+    mid = np.mean(line, axis=0)
+    phi = _union_distance(case.walls, np.array([[*mid, 0.09], [*mid, 0.07]]))
+    assert phi == pytest.approx([0.01, -0.01], abs=1e-9)
