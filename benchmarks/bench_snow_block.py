@@ -30,6 +30,7 @@ def spacing_for(target: int) -> float:
 def measure(target, steps, warmup, advance_to, scheme, viscous_solver="amg-cg",
             viscous_form="stress"):
     import numpy as np
+    from stepping import advance, next_dt
 
     from snowmps.cases.slope import snow_block
     from snowmps.diagnostics import max_speed
@@ -42,19 +43,11 @@ def measure(target, steps, warmup, advance_to, scheme, viscous_solver="amg-cg",
     m, s = case.model, case.state
     work = Workspace(m)
 
-    def next_dt():
-        eta = max(float(s.viscosity.max(initial=0.0)), m.dynamic_viscosity)
-        return m.stable_dt(max_speed(s), eta)
-
-    t = 0.0
-    while t < advance_to:
-        dt = next_dt()
-        step(s, m, work, dt)
-        t += dt
+    t = advance(s, m, work, advance_to)
     totals = {k: 0.0 for k in STAGES}
     t_all, dts, limits, viters, implicit = 0.0, [], [], [], 0
     for k in range(warmup + steps):
-        dt = next_dt()
+        dt = next_dt(s, m)
         t0 = time.perf_counter()
         info = step(s, m, work, dt)
         el = time.perf_counter() - t0

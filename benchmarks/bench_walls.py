@@ -25,8 +25,8 @@ import time
 
 def measure(walls: str, spacing: float, steps: int, advance_to: float) -> dict:
     import numpy as np
+    from stepping import advance, next_dt
 
-    from snowmps.diagnostics import max_speed
     from snowmps.scenario import load_scenario
     from snowmps.scenario.build import build_case
     from snowmps.state import Kind
@@ -39,21 +39,13 @@ def measure(walls: str, spacing: float, steps: int, advance_to: float) -> dict:
     m, s = case.model, case.state
     work = Workspace(m, case.walls)
 
-    def next_dt():
-        eta = max(float(s.viscosity.max(initial=0.0)), m.dynamic_viscosity)
-        return m.stable_dt(max_speed(s), eta)
-
-    t = 0.0
-    while t < advance_to:
-        dt = next_dt()
-        step(s, m, work, dt)
-        t += dt
+    t = advance(s, m, work, advance_to)
     builds0, setups0 = work.builds, work.solver.setups
     vsetups0 = work.viscous_solver.setups
     totals = dict.fromkeys(STAGES, 0.0)
     elapsed, dts, viters = 0.0, [], []
     for _ in range(steps):
-        dt = next_dt()
+        dt = next_dt(s, m)
         t0 = time.perf_counter()
         info = step(s, m, work, dt)
         elapsed += time.perf_counter() - t0
