@@ -526,8 +526,6 @@ def test_a_wall_as_surface_bodies_is_the_solid_of_its_particles(tmp_path, bend):
     pieces straight to l0/4); bent by 30 deg on the flat, where the mitred outer corner adds
     solid that the round join has not, and only near the vertex. The state holds the snow
     only; the bodies carry the wall's tag."""
-    from snowmps.walls.surface import SurfaceWalls
-
     dem = write_slope_dem(tmp_path / "slope.asc")
     l0, h, c = 0.5, 2.0, 1.0
     # straight: across the slope's foot at x = 40 (the crest bends there); bent: on the flat
@@ -578,12 +576,12 @@ def test_a_wall_as_surface_bodies_is_the_solid_of_its_particles(tmp_path, bend):
         q = vertex + 0.9 * foot * out / np.linalg.norm(out)
         probe = np.array([[*q, 0.2]])
         assert shape.inside(probe)[0] and _union_distance(walls, probe)[0] < 0
-    assert isinstance(SurfaceWalls(case.model, walls), SurfaceWalls)
 
 
 def test_avaframe_dam_as_surface_follows_its_crest_elevations():
-    """DAM/dam.shp (PolyLineZ): one polytope per segment and one at the bend; on the line, where the crest is
-    above the ground, the surface is at the file's crest elevation (interpolated)."""
+    """DAM/dam.shp (PolyLineZ): one polytope per segment and one at the bend; on the line,
+    where the crest is above the ground, the surface is at the file's crest elevation
+    (interpolated)."""
     import shapefile
 
     shp = terrain_file("avaframe-testCom1DFA/DAM/dam.shp")
@@ -661,7 +659,7 @@ def test_a_wall_on_the_chute_as_surface_bodies():
             "crest_thickness_m": 0.04}
     data = chute_scenario([wall])
     particles = build_case(parse_scenario(data)).state
-    case = _surface_dam({**data})
+    case = _surface_dam(data)
     assert set(np.unique(case.state.kind)) <= {Kind.MOVING}
     assert [b.tag for b in case.walls.bodies].count(0) == 1
     along = particles.position[particles.tag == 0, 0]

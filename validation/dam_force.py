@@ -28,7 +28,7 @@ from snowmps.geometry import wall_layout
 from snowmps.scenario.ground import ChuteGround
 from snowmps.scenario.wall import Line, WallShape
 from snowmps.simulation import Simulation
-from snowmps.state import ParticleState
+from snowmps.state import Kind, ParticleState
 from snowmps.walls import prepare_state
 
 H, W, X_DAM, CREST = 0.2, 0.3, 0.24, 0.04
@@ -42,7 +42,8 @@ def dam_case(walls: str, l0: float, end_time: float):
     dam = WallShape(Line(np.array([[X_DAM, -0.1], [X_DAM, W + 0.1]]), None, None), 0.3, CREST,
                     90.0, 90.0, ground, "dam")
     s = case.state
-    keep = ~((s.kind == 0) & (s.position[:, 0] > X_DAM - 0.5 * CREST - 0.5 * l0 + 1e-9))
+    keep = ~((s.kind == Kind.MOVING) & (s.position[:, 0] > X_DAM - 0.5 * CREST - 0.5 * l0
+                                         + 1e-9))
     pos, kind, depth = s.position[keep], s.kind[keep], s.wall_depth[keep]
     tag = np.full(len(pos), -1, np.int16)
     if walls == "surface":

@@ -47,8 +47,9 @@ untouched cover) on the DEM's 5 m cells:
 
 Pass criterion, the paper's statement ("overwidening of the avalanche area") as a number:
 both Bingham-only avalanche areas are wider across the track (1st to 99th percentile of y over
-the cells the flow passed at least two particles deep) than the improved model's. Writes DIR/fig9_parabola.csv and
-DIR/fig9_parabola.png; a run folder that holds a finished run is read, not run again.
+the cells the flow passed at least two particles deep) than the improved model's. Writes
+DIR/fig9_parabola.csv and DIR/fig9_parabola.png; a run folder that holds a finished run is
+read, not run again.
 """
 
 from __future__ import annotations
@@ -118,12 +119,16 @@ def run(model: str, args) -> Path:
     return folder
 
 
-def measure(folder: Path) -> dict:
-    """The final state's runout, areas and widths (module docstring)."""
-    s = json.loads((folder / "summary.json").read_text())
+def final_snow(folder: Path) -> np.ndarray:
+    """Positions of the avalanche's snow in the run's last snapshot."""
     _, last = snapshot_index(folder)[-1]
     f = read_frame(last)
-    p = f["points"][avalanche(f)]
+    return f["points"][avalanche(f)]
+
+
+def measure(folder: Path, p: np.ndarray) -> dict:
+    """The final state's runout, areas and widths (module docstring); ``p`` the final snow."""
+    s = json.loads((folder / "summary.json").read_text())
     cells = {(int(np.floor(x / CELL)), int(np.floor(y / CELL))) for x, y in p[:, :2]}
     pft = read_dem(next((folder / "rasters").glob("*_pft.asc")))
     depth = np.nan_to_num(pft.z)
@@ -164,7 +169,7 @@ def avalanche(frame: dict) -> np.ndarray:
     return (frame["kind"] == Kind.MOVING) | frame["deposit"]
 
 
-def figure(folders: dict, rows: dict, path: Path) -> None:
+def figure(folders: dict, snow: dict, rows: dict, path: Path) -> None:
     pyplot = plt()
     fig, axes = pyplot.subplots(len(folders), 1, figsize=(10, 3.0 * len(folders)), sharex=True,
                                 layout="constrained")
@@ -175,9 +180,7 @@ def figure(folders: dict, rows: dict, path: Path) -> None:
                    linewidths=0.5)
         ax.pcolormesh(pft.x, pft.y, np.ma.masked_less_equal(np.nan_to_num(pft.z), 0.0),
                       cmap="Blues", shading="nearest", alpha=0.8)
-        _, last = snapshot_index(folder)[-1]
-        f = read_frame(last)
-        p = f["points"][avalanche(f)]
+        p = snow[model]
         ax.plot(p[:, 0], p[:, 1], ".", ms=1.5, color="C3", label="snow at the end")
         r = rows[model]
         ax.set(title=f"{model}: runout {r['runout_max_x_m']:.0f} m, width passed two "
@@ -206,11 +209,12 @@ def main() -> int:
         run(args.only, args)
         return 0
     folders = {m: run(m, args) for m in MODELS}
-    rows = {m: measure(folder) for m, folder in folders.items()}
+    snow = {m: final_snow(folder) for m, folder in folders.items()}
+    rows = {m: measure(folder, snow[m]) for m, folder in folders.items()}
     header = ["model"] + list(rows["improved"])
     write_table(args.out / "fig9_parabola.csv", header,
                 [[m] + list(r.values()) for m, r in rows.items()])
-    figure(folders, rows, args.out / "fig9_parabola.png")
+    figure(folders, snow, rows, args.out / "fig9_parabola.png")
     wider = all(rows[m]["deep_width_p1_p99_m"] > rows["improved"]["deep_width_p1_p99_m"]
                 for m in MODELS if m.startswith("bingham-only"))
     for m, r in rows.items():

@@ -7,7 +7,6 @@ runout or on the DEM's terrain, displacing its wall particles (docs/scenarios.md
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
@@ -368,18 +367,19 @@ def _build_dem_case(sc: Scenario, base_dir: Path | None, dem) -> Case:
                 front_percentile=sc.output.front_percentile,
                 stop_at_rest=sc.output.stop_at_rest_s, rest_fraction=sc.output.rest_fraction,
                 flow_direction=down, front_origin=float(c @ down), raster=Raster(grid, cos),
-                walls=_terrain_geometry(dem, t.extent_m, model.re_laplacian, sc.obstacles,
-                                        placed if surfaces else []),
+                walls=_terrain_geometry(dem, t.extent_m, model.re_laplacian,
+                                        list(zip(sc.obstacles, placed)) if surfaces else []),
                 obstacles=tuple(o.name for o in sc.obstacles),
                 parameters=dict(scenario=resolved(sc, base_dir),
                                 wall_layers=layers, dem=str(t.path),
                                 dem_cellsize_m=dem.cellsize))
 
 
-def _terrain_geometry(dem, extent, margin, obstacles=(), placed=()):
+def _terrain_geometry(dem, extent, margin, obstacles=()):
     """The DEM under the extent (and a margin of cells) as a height-field body, and the
-    ``placed`` obstacles as theirs (they reach down to below the lowest terrain, where the
-    height field hides them); the domain is the extent over the terrain's heights there."""
+    ``obstacles`` ((scenario entry, Placed) pairs) as theirs (they reach down to below the
+    lowest terrain, where the height field hides them); the domain is the extent over the
+    terrain's heights there."""
     xmin, xmax, ymin, ymax = extent
     cs = dem.cellsize
     pad = margin + 2 * cs
@@ -391,9 +391,9 @@ def _terrain_geometry(dem, extent, margin, obstacles=(), placed=()):
     bodies = [wall_geometry.height_field(dem.x[ix[0]], dem.y[iy[0]], cs, z)]
     lo = np.array([xmin - margin, ymin - margin, float(inner.min()) - margin])
     hi = np.array([xmax + margin, ymax + margin, np.inf])
-    for k, (o, pl) in enumerate(zip(obstacles, placed)):
+    for k, (o, pl) in enumerate(obstacles):
         bodies += surface_bodies(pl, k, o.name, float(inner.min()) - margin)
-    return wall_geometry.WallGeometry(bodies, (lo, hi), thinnest(obstacles if placed else ()))
+    return wall_geometry.WallGeometry(bodies, (lo, hi), thinnest([o for o, _ in obstacles]))
 
 
 def _chute_cover(c, xs, zs, width, l0, dim, base_dir):

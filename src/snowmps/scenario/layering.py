@@ -87,7 +87,7 @@ def dither_rank(i, j=None) -> np.ndarray:
 
 def evenly_spread(fraction: float, i, j=None) -> np.ndarray:
     """Mask holding round(fraction x n) of the n lattice sites (i, j), spread evenly
-    (:func:`dither_rank`); indices are shifted to start at 0."""
+    (:func:`dither_rank`); negative indices are shifted so that the smallest is 0."""
     i = np.asarray(i, np.int64)
     rank = dither_rank(i - i.min(initial=0),
                        None if j is None else np.asarray(j, np.int64)

@@ -120,6 +120,14 @@ class Tank(Strict):
 Terrain = Annotated[Union[Chute, DemTerrain, Tank], Field(discriminator="type")]
 
 
+# a release's answer to a thickness under one particle layer (scenario/layering.py)
+BelowOneLayer = Literal["refuse", "one-layer"]
+BELOW_ONE_LAYER = Field(
+    "refuse", description="a release thinner than one particle layer (by more than 10 %): "
+    "\"refuse\" (an error naming the spacing that lays it) or \"one-layer\" (one layer, "
+    "heavier than the release; scenario/layering.py)")
+
+
 class BoxRelease(Strict):
     """A block of snow lying on the slope: its extent along the slope, across it (centred) and
     its thickness normal to the slope."""
@@ -130,8 +138,7 @@ class BoxRelease(Strict):
     length_m: float = Field(gt=0, le=100, description="along the slope")
     width_m: float | None = Field(None, gt=0, description="across; omitted: the chute width")
     thickness_m: float = Field(gt=0, le=20, description="normal to the slope")
-    below_one_layer: Literal["refuse", "one-layer"] = Field(
-        "refuse", description="a release thinner than one particle layer (by more than 10 %): \"refuse\" (an error naming the spacing that lays it) or \"one-layer\" (one layer, heavier than the release; scenario/layering.py)")
+    below_one_layer: BelowOneLayer = BELOW_ONE_LAYER
 
 
 def _check_polygon(coordinates) -> None:
@@ -151,8 +158,7 @@ class PolygonRelease(Strict):
                                                     "of a file")
     thickness_m: float | None = Field(None, gt=0, le=50, description="normal to the slope; "
                                       "omitted: the file's 'thickness' attribute")
-    below_one_layer: Literal["refuse", "one-layer"] = Field(
-        "refuse", description="a release thinner than one particle layer (by more than 10 %): \"refuse\" (an error naming the spacing that lays it) or \"one-layer\" (one layer, heavier than the release; scenario/layering.py)")
+    below_one_layer: BelowOneLayer = BELOW_ONE_LAYER
 
     @model_validator(mode="after")
     def _one_source(self):
@@ -193,7 +199,10 @@ class Cover(Strict):
 
     thickness_m: float = Field(gt=0, le=10, description="normal to the bed")
     partial_layer: Literal["sparse", "round"] = Field(
-        "sparse", description="the part of the thickness short of a whole layer of l0: \"sparse\" (a layer with that fraction of its sites filled, spread evenly: the cover keeps its mass) or \"round\" (whole layers, half rounds up, at least one; scenario/layering.py)")
+        "sparse", description="the part of the thickness short of a whole layer of l0: "
+        "\"sparse\" (a layer with that fraction of its sites filled, spread evenly: the cover "
+        "keeps its mass) or \"round\" (whole layers, half rounds up, at least one; "
+        "scenario/layering.py)")
     from_x_m: float = Field(0.0, description="start (horizontal x)")
     to_x_m: float = Field(1e9, description="end (horizontal x); default: to the end")
     path: str | None = Field(None, description="shapefile (.shp) or GeoJSON with the polygons "
