@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from snowmps.neighbors import build_neighbor_csr
+from snowmps.operators import as_period
 from snowmps.physics.collision import collide
 
 
@@ -12,7 +13,7 @@ def _pair(u_a, u_b, moving_b=True, gap=0.4, e=0.2, dt=1e-3):
     vel = np.array([u_a, u_b], float)
     ip, ix = build_neighbor_csr(pos, 1.0)
     moving = np.array([True, moving_b])
-    return collide(pos, vel, ip, ix, moving, 0.5, e, dt, None), pos, vel
+    return collide(pos, vel, ip, ix, moving, 0.5, e, dt, as_period(None)), pos, vel
 
 
 @pytest.mark.parametrize("e", [0.0, 0.2, 1.0])

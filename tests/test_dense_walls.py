@@ -9,7 +9,7 @@ import pytest
 
 from snowmps.cases.tanks import hydrostatic
 from snowmps.neighbors import build_neighbor_csr
-from snowmps.operators import number_density
+from snowmps.operators import as_period, as_volume, number_density
 from snowmps.physics.pressure import assemble_ppe
 from snowmps.physics.surface import detect_free_surface
 from snowmps.scenario import ScenarioError
@@ -60,7 +60,7 @@ def test_guards_change_no_mps_sum():
         ip, ix = build_neighbor_csr(st.position, m.re_laplacian)
         every = np.ones(st.size, bool)
         st.number_density, count = number_density(st.position, ip, ix, every, every,
-                                                  m.re_density, None, st.volumes)
+                                                  m.re_density, as_period(None), st.volumes)
         st.count = count
     k = plain.size
     assert np.array_equal(s.number_density[:k][plain.kind == Kind.MOVING],
@@ -76,7 +76,7 @@ def test_ppe_with_particle_volumes_stays_symmetric():
     ip, ix = build_neighbor_csr(s.position, m.re_laplacian)
     has_p = s.kind != Kind.DUMMY_WALL
     nd, cnt = number_density(s.position, ip, ix, has_p, np.ones(s.size, bool), m.re_density,
-                             None, vol)
+                             as_period(None), as_volume(vol))
     ld, ll = m.lattice_density, m.lattice_laplacian
     surf = detect_free_surface(nd, cnt, has_p, ld.n0, ld.count, 0.97, 0.85)
     src = np.where(has_p, -1e5, 0.0)

@@ -7,6 +7,7 @@ from snowmps.cases.periodic import covered_slope
 from snowmps.cases.slope import slope_runout
 from snowmps.geometry import lattice_block
 from snowmps.neighbors import build_neighbor_csr
+from snowmps.operators import absent, as_period
 from snowmps.physics.erosion import ErosionDeposition, transitions
 from snowmps.simulation import Simulation
 from snowmps.state import Kind
@@ -39,8 +40,9 @@ def _bed_with_particle(slope_deg, particle_kind, speed, mobilised=True, neighbou
     pressure = np.full(len(pos), pressure)
     mob = np.full(len(pos), mobilised)
     return transitions(pos, vel, kind, pressure, mob, ip, ix, down, 2.1 * L0, 1.5 * L0,
-                       np.cos(np.radians(60.0)), cohesion, TAN_PHI, 0.5, 0.1, 9.81, None, None,
-                       None, as_printed), len(bed)
+                       np.cos(np.radians(60.0)), cohesion, TAN_PHI, 0.5, 0.1, 9.81,
+                       as_period(None), absent(None, dtype=bool), absent(None, 3),
+                       as_printed), len(bed)
 
 
 @pytest.mark.parametrize("slope, speed, mobilised, expected", [

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from snowmps.cases.tanks import hydrostatic
+from snowmps.operators import as_period, as_volume
 from snowmps.physics.forces import obstacle_forces
 from snowmps.simulation import Simulation
 from snowmps.state import Kind
@@ -23,8 +24,8 @@ def test_hydrostatic_force_on_a_side_wall():
             nb = sim.work.neighbors
             f, peak = obstacle_forces(st.position, st.pressure, st.kind == Kind.MOVING, st.tag,
                                       nb.indptr, nb.indices, 1, m.re_density,
-                                      m.lattice_density.n0, 2, m.particle_volume, None,
-                                      None)
+                                      m.lattice_density.n0, 2, m.particle_volume,
+                                      as_period(None), as_volume(None))
             samples.append((f[0].copy(), peak[0]))
 
     Simulation(case, None, progress=False, callbacks=[record]).run()

@@ -5,6 +5,7 @@ import pytest
 
 from snowmps.neighbors import (NeighborList, brute_force_neighbors, build_neighbor_csr,
                                cell_order, counting_sort)
+from snowmps.operators import as_volume
 
 
 @pytest.mark.parametrize("dim", [2, 3])
@@ -170,8 +171,9 @@ def test_near_list_holds_every_close_pair_in_the_full_lists_order(rng):
     assert not nl.needs_rebuild(moved)
     rows = np.ones(600, dtype=np.bool_)
     per = np.array(period)
-    n_full, c_full = number_density(moved, nl.indptr, nl.indices, rows, rows, 0.1, per, None)
-    n_near, c_near = number_density(moved, *nl.within(0.1), rows, rows, 0.1, per, None)
+    unit = as_volume(None)
+    n_full, c_full = number_density(moved, nl.indptr, nl.indices, rows, rows, 0.1, per, unit)
+    n_near, c_near = number_density(moved, *nl.within(0.1), rows, rows, 0.1, per, unit)
     assert np.array_equal(n_full, n_near) and np.array_equal(c_full, c_near)
     assert nl.within(0.1)[1] is nl.near_indices
     assert nl.within(0.12)[1] is nl.indices  # beyond the near radius: the full list

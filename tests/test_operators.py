@@ -5,8 +5,10 @@ import pytest
 
 from snowmps.geometry import lattice_block
 from snowmps.neighbors import build_neighbor_csr
-from snowmps.operators import (corrected_gradient, divergence, gradient, laplacian,
-                               lattice_constants, number_density, weight)
+from snowmps.operators import (absent, as_period, as_volume, corrected_gradient, divergence,
+                               gradient, laplacian, lattice_constants, number_density, weight)
+
+OPEN, UNIT = as_period(None), as_volume(None)  # nothing periodic, every volume 1
 
 
 def _brute_pairs(pos, re):
@@ -88,8 +90,8 @@ def test_laplacian_of_quadratic_field_is_exact_in_the_interior(dim, radius):
     exact = 2.0 * dim  # lap(|r|^2) = 2d; the mixed term is harmonic
     ip, ix = build_neighbor_csr(pos, re)
     everyone = np.ones(len(pos), bool)
-    lap = laplacian(pos, phi[:, None], ip, ix, everyone, everyone, re, c.n0, c.lam, dim, None,
-                    None)[:, 0]
+    lap = laplacian(pos, phi[:, None], ip, ix, everyone, everyone, re, c.n0, c.lam, dim, OPEN,
+                    UNIT)[:, 0]
     np.testing.assert_allclose(lap[inner], exact, rtol=1e-10)
 
 
@@ -100,7 +102,7 @@ def test_divergence_of_linear_velocity_field():
     u = np.column_stack([2.0 * pos[:, 0], -0.5 * pos[:, 1], 0.25 * pos[:, 2] + pos[:, 0]])
     ip, ix = build_neighbor_csr(pos, re)
     everyone = np.ones(len(pos), bool)
-    div = divergence(pos, u, ip, ix, everyone, everyone, re, n0, 3, None, None)
+    div = divergence(pos, u, ip, ix, everyone, everyone, re, n0, 3, OPEN, UNIT)
     np.testing.assert_allclose(div[inner], 1.75, rtol=1e-10)
 
 
@@ -113,7 +115,7 @@ def test_operators_match_brute_force_on_disordered_particles(dim, rng):
     phi = rng.normal(size=len(pos))
     ip, ix = build_neighbor_csr(pos, re)
     everyone = np.ones(len(pos), bool)
-    nd, _ = number_density(pos, ip, ix, everyone, everyone, re, None, None)
+    nd, _ = number_density(pos, ip, ix, everyone, everyone, re, OPEN, UNIT)
     np.testing.assert_allclose(nd, brute_number_density(pos, re), rtol=1e-12)
     g = gradient(pos, phi, ip, ix, everyone, everyone, re, n0, dim)
     np.testing.assert_allclose(g, brute_gradient(pos, phi, re, n0, dim), rtol=1e-10, atol=1e-10)
@@ -131,20 +133,20 @@ def test_laplacian_and_divergence_match_brute_force_on_disordered_particles(dim,
     u = rng.normal(size=(len(pos), 3)) * ([1, 1, 1] if dim == 3 else [1, 0, 1])
     ip, ix = build_neighbor_csr(pos, re_lap)
     everyone = np.ones(len(pos), bool)
-    lap = laplacian(pos, phi[:, None], ip, ix, everyone, everyone, re_lap, c.n0, c.lam, dim, None,
-                    None)[:, 0]
+    lap = laplacian(pos, phi[:, None], ip, ix, everyone, everyone, re_lap, c.n0, c.lam, dim, OPEN,
+                    UNIT)[:, 0]
     np.testing.assert_allclose(lap, brute_laplacian(pos, phi, re_lap, c.n0, c.lam, dim),
                                rtol=1e-10, atol=1e-10)
     re = 2.1 * l0
     n0 = lattice_constants(l0, re, dim).n0
-    div = divergence(pos, u, ip, ix, everyone, everyone, re, n0, dim, None, None)
+    div = divergence(pos, u, ip, ix, everyone, everyone, re, n0, dim, OPEN, UNIT)
     np.testing.assert_allclose(div, brute_divergence(pos, u, re, n0, dim), rtol=1e-10, atol=1e-10)
     # a particle that does not contribute is absent from its neighbours' sums; a row that is
     # off is zero
     contributes = rng.random(len(pos)) > 0.3
     rows = rng.random(len(pos)) > 0.5
-    lap = laplacian(pos, phi[:, None], ip, ix, rows, contributes, re_lap, c.n0, c.lam, dim, None,
-                    None)[:, 0]
+    lap = laplacian(pos, phi[:, None], ip, ix, rows, contributes, re_lap, c.n0, c.lam, dim, OPEN,
+                    UNIT)[:, 0]
     kept = np.flatnonzero(contributes)
     sub = np.full(len(pos), np.nan)
     for i in np.flatnonzero(rows):  # brute force over the row and the contributors
@@ -171,7 +173,7 @@ def test_number_density_on_a_periodic_lattice_is_n0_everywhere(dim):
     # periodic in x only: every particle at least r_e from the z (and y) faces, ends in x
     # included, has the full lattice neighbourhood
     ip, ix = build_neighbor_csr(pos, re, period=period)
-    nd, count = number_density(pos, ip, ix, everyone, everyone, re, period, None)
+    nd, count = number_density(pos, ip, ix, everyone, everyone, re, as_period(period), UNIT)
     hi = pos.max(axis=0) + 0.5 * l0
     away = (pos[:, 2] > re) & (pos[:, 2] < hi[2] - re)
     if dim == 3:
@@ -182,14 +184,14 @@ def test_number_density_on_a_periodic_lattice_is_n0_everywhere(dim):
     assert (count[away] == c.count).all()
     # without the period the ends lose neighbours
     ip0, ix0 = build_neighbor_csr(pos, re)
-    nd0, _ = number_density(pos, ip0, ix0, everyone, everyone, re, None, None)
+    nd0, _ = number_density(pos, ip0, ix0, everyone, everyone, re, OPEN, UNIT)
     assert (nd0[away & x_end] < c.n0 - 0.01).all()
     # periodic on every axis: literally every particle
     full = hi.copy()
     if dim == 2:
         full[1] = 0.0
     ip, ix = build_neighbor_csr(pos, re, period=full)
-    nd, _ = number_density(pos, ip, ix, everyone, everyone, re, full, None)
+    nd, _ = number_density(pos, ip, ix, everyone, everyone, re, full, UNIT)
     np.testing.assert_allclose(nd, c.n0, rtol=0, atol=1e-12 * c.n0)
 
 
@@ -230,8 +232,8 @@ def test_laplacian_of_quadratic_in_z_is_exact_at_the_periodic_ends(dim):
     phi = (pos[:, 2] ** 2 + 0.4 * pos[:, 2])[:, None]
     ip, ix = build_neighbor_csr(pos, re, period=period)
     everyone = np.ones(len(pos), bool)
-    lap = laplacian(pos, phi, ip, ix, everyone, everyone, re, c.n0, c.lam, dim, period,
-                    None)[:, 0]
+    lap = laplacian(pos, phi, ip, ix, everyone, everyone, re, c.n0, c.lam, dim, as_period(period),
+                    UNIT)[:, 0]
     hi = pos.max(axis=0) + 0.5 * l0
     away = (pos[:, 2] > re) & (pos[:, 2] < hi[2] - re)
     if dim == 3:
@@ -244,7 +246,8 @@ def test_laplacian_of_quadratic_in_z_is_exact_at_the_periodic_ends(dim):
     u = np.column_stack([np.zeros(len(pos)), np.zeros(len(pos)), pos[:, 2]])
     ld = lattice_constants(l0, 2.1 * l0, dim)
     ip, ix = build_neighbor_csr(pos, 2.1 * l0, period=period)
-    div = divergence(pos, u, ip, ix, everyone, everyone, 2.1 * l0, ld.n0, dim, period, None)
+    div = divergence(pos, u, ip, ix, everyone, everyone, 2.1 * l0, ld.n0, dim, as_period(period),
+                     UNIT)
     away_d = (pos[:, 2] > 2.1 * l0) & (pos[:, 2] < hi[2] - 2.1 * l0)
     if dim == 3:
         away_d &= (pos[:, 1] > 2.1 * l0) & (pos[:, 1] < hi[1] - 2.1 * l0)
@@ -255,8 +258,8 @@ def _corrected(dim, pos, phi, flags, re, l0):
     n0 = lattice_constants(l0, re, dim).n0
     ip, ix = build_neighbor_csr(pos, re)
     everyone = np.ones(len(pos), bool)
-    return corrected_gradient(pos, phi, ip, ix, everyone, flags, everyone, re, n0, dim, None, None,
-                              phi, 0.05, None, None)
+    return corrected_gradient(pos, phi, ip, ix, everyone, flags, everyone, re, n0, dim, OPEN, UNIT,
+                              phi, 0.05, absent(None, 3), absent(None, 6))
 
 
 @pytest.mark.parametrize("dim", [2, 3])

@@ -6,8 +6,8 @@ import pytest
 from snowmps.geometry import lattice_block, tank_walls, wall_layout
 from snowmps.model import MPSModel
 from snowmps.neighbors import build_neighbor_csr
-from snowmps.operators import (displacement, divergence, gradient, laplacian, lattice_constants,
-                               number_density, wrap, wrap_positions)
+from snowmps.operators import (absent, as_period, as_volume, displacement, divergence, gradient,
+                               laplacian, lattice_constants, number_density, wrap, wrap_positions)
 from snowmps.physics.collision import collide
 from snowmps.physics.pressure import (assemble_ppe, dynamic_stabilisation,
                                       local_minimum_pressure, pressure_gradient, source_term)
@@ -16,6 +16,8 @@ from snowmps.physics.viscosity import assemble_viscous, predict_velocity
 from snowmps.physics.walls import wall_gap
 from snowmps.state import Kind, ParticleState
 from snowmps.timestep import Workspace, step
+
+OPEN, UNIT = as_period(None), as_volume(None)  # nothing periodic, every volume 1
 
 
 def test_wrap_and_displacement():
@@ -65,25 +67,33 @@ def test_model_periodic_fields():
     MPSModel(dim=2, spacing=0.01, periodic_length=(0.103, 0, 0))
 
 
-def test_open_period_forms_agree(rng):
-    """period omitted, None and zeros(3) (the kernels' two compiled paths) give one answer."""
+def test_open_forms_of_period_and_volume_agree(rng):
+    """The kernels' runtime forms of "nothing periodic" and "every volume 1" (operators.py:
+    zeros and an empty array) give bit for bit what a periodic length far beyond every
+    pair's reach and explicit unit volumes give, so one compiled version serves both."""
     pos, kind, _, l0 = _disordered(rng)
     vel = rng.normal(size=pos.shape) * [1, 0, 1]
     phi = rng.normal(size=len(pos))
+    far = np.full(3, 1e3)  # every pair vector far below half of it: wrap(d, L) = d exactly
     ip, ix = build_neighbor_csr(pos, 3.4 * l0)
-    ip0, ix0 = build_neighbor_csr(pos, 3.4 * l0, period=np.zeros(3))
+    ip0, ix0 = build_neighbor_csr(pos, 3.4 * l0, period=OPEN)
     assert np.array_equal(ip, ip0) and np.array_equal(ix, ix0)
     everyone = np.ones(len(pos), bool)
+    ones = np.ones(len(pos))
     c = lattice_constants(l0, 3.1 * l0, 2)
     args = (pos, vel, ip, ix, everyone, everyone, 3.1 * l0, c.n0, c.lam, 2)
-    ref = laplacian(*args, None, None)
-    assert np.array_equal(laplacian(*args, np.zeros(3), None), ref)
-    nd = number_density(pos, ip, ix, everyone, everyone, 2.1 * l0, None, None)[0]
-    assert np.array_equal(
-        number_density(pos, ip, ix, everyone, everyone, 2.1 * l0, np.zeros(3), None)[0], nd)
+    ref = laplacian(*args, OPEN, UNIT)
+    assert np.abs(ref).max() > 0.0
+    assert np.array_equal(laplacian(*args, far, ones), ref)
+    nd = number_density(pos, ip, ix, everyone, everyone, 2.1 * l0, OPEN,
+                        UNIT)[0]
+    assert np.array_equal(number_density(pos, ip, ix, everyone, everyone, 2.1 * l0, far,
+                                         ones)[0], nd)
     assert np.array_equal(gradient(pos, phi, ip, ix, everyone, everyone, 2.1 * l0, 1.0, 2),
                           gradient(pos, phi, ip, ix, everyone, everyone, 2.1 * l0, 1.0, 2,
-                                   np.zeros(3)))
+                                   far, ones))
+    with pytest.raises(ValueError, match="3 components"):
+        as_period([1.0, 0.0])
 
 
 def _disordered(rng, l0=0.1, nx=16, nz=8):
@@ -106,11 +116,11 @@ def _all_kernels(pos, kind, vel, phi, period, l0):
     everyone = np.ones(n, bool)
     ip, ix = build_neighbor_csr(pos, re_lap + 0.3 * l0, period=period)
     out = {}
-    out["nd"], out["count"] = number_density(pos, ip, ix, everyone, everyone, re, period, None)
+    out["nd"], out["count"] = number_density(pos, ip, ix, everyone, everyone, re, period, UNIT)
     out["grad"] = gradient(pos, phi, ip, ix, everyone, everyone, re, ld.n0, 2, period)
     out["lap"] = laplacian(pos, vel, ip, ix, everyone, everyone, re_lap, ll.n0, ll.lam, 2,
-                           period, None)
-    out["div"] = divergence(pos, vel, ip, ix, everyone, everyone, re, ld.n0, 2, period, None)
+                           period, UNIT)
+    out["div"] = divergence(pos, vel, ip, ix, everyone, everyone, re, ld.n0, 2, period, UNIT)
     eta = np.where(moving, 10.0 + pos[:, 2], 0.0)  # variable viscosity, Pa s
     depth = np.where(moving, 0.0, 2 * l0 - pos[:, 2])  # mirrored no-slip below z = 2 l0
     gap = wall_gap(pos, ip, ix, moving, depth, period)
@@ -121,9 +131,9 @@ def _all_kernels(pos, kind, vel, phi, period, l0):
                    switching_shear_rate=3.0).law_parameters(0.5)
     out["u_star"] = predict_velocity(pos, vel, ip, ix, moving, eta, 1000.0,
                                      np.array([0, 0, -9.81]), 1e-3, re_lap, ll.n0, ll.lam, 2,
-                                     True, gdot, p_mid, law, depth, gap, 3.0, period, None)
+                                     True, gdot, p_mid, law, depth, gap, 3.0, period, UNIT)
     out["gdot"] = shear_rate(pos, vel, ip, ix, moving, re, ld.n0, 2, depth, gap, 3.0, period,
-                             None, None)
+                             UNIT, absent(None, 3))
     a, rhs, rows = assemble_viscous(pos, vel, ip, ix, moving, eta, rho=1000.0,
                                     gravity=np.zeros(3), dt=1e-3, re_lap=re_lap, n0_lap=ll.n0,
                                     lam=ll.lam, dim=2, pair_mean="midpoint", shear_rate=gdot,

@@ -6,11 +6,13 @@ import scipy.sparse.linalg as spla
 
 from snowmps.cases.tanks import hydrostatic
 from snowmps.neighbors import build_neighbor_csr
-from snowmps.operators import number_density
+from snowmps.operators import as_period, as_volume, number_density
 from snowmps.physics.pressure import assemble_ppe
 from snowmps.physics.surface import detect_free_surface
 from snowmps.solvers.linear import PressureSolver
 from snowmps.state import Kind
+
+OPEN, UNIT = as_period(None), as_volume(None)  # nothing periodic, every volume 1
 
 
 def _inputs(case, source_value=-1e5):
@@ -19,7 +21,7 @@ def _inputs(case, source_value=-1e5):
     ip, ix = build_neighbor_csr(s.position, m.re_laplacian, s.kind != Kind.DUMMY_WALL)
     has_p = s.kind != Kind.DUMMY_WALL
     nd, cnt = number_density(s.position, ip, ix, has_p, np.ones(s.size, bool), m.re_density,
-                             None, None)
+                             OPEN, UNIT)
     ld = m.lattice_density
     surf = detect_free_surface(nd, cnt, has_p, ld.n0, ld.count, 0.97, 0.85)
     src = np.where(has_p, source_value, 0.0)
@@ -187,7 +189,7 @@ def test_free_surface_eq19_flags_exactly_the_outer_layer_of_a_block(dim):
     re = 2.1 * l0
     ip, ix = build_neighbor_csr(pos, re)
     everyone = np.ones(len(pos), bool)
-    nd, cnt = number_density(pos, ip, ix, everyone, everyone, re, None, None)
+    nd, cnt = number_density(pos, ip, ix, everyone, everyone, re, OPEN, UNIT)
     lc = lattice_constants(l0, re, dim)
     surf = detect_free_surface(nd, cnt, everyone, lc.n0, lc.count, 0.97, 0.85)
     k = np.rint(pos / l0 - 0.5).astype(int)  # lattice index per axis
@@ -215,7 +217,7 @@ def test_source_terms_match_their_formulas():
     re = 2.1 * l0
     ip, ix = build_neighbor_csr(pos, re)
     everyone = np.ones(len(pos), bool)
-    nd, _ = number_density(pos, ip, ix, everyone, everyone, re, None, None)
+    nd, _ = number_density(pos, ip, ix, everyone, everyone, re, OPEN, UNIT)
     n0 = lattice_constants(l0, re, dim).n0
     rho, dt = 1000.0, 1e-3
     u = np.column_stack([0.3 * pos[:, 0], -0.1 * pos[:, 1], 0.5 * pos[:, 2]])  # div u = 0.7

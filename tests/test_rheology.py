@@ -6,7 +6,7 @@ import scipy.sparse.linalg as spla
 
 from snowmps.geometry import lattice_block
 from snowmps.neighbors import build_neighbor_csr
-from snowmps.operators import lattice_constants
+from snowmps.operators import absent, as_period, as_volume, lattice_constants
 from snowmps.physics.rheology import Rheology, shear_rate
 from snowmps.physics.viscosity import assemble_viscous, predict_velocity
 
@@ -73,7 +73,7 @@ def _harmonic(pos):
 
 def _plain_walls(pos):
     """wall_depth, gap, beta_max, period, volume for zero-velocity walls, nothing periodic."""
-    return np.zeros(len(pos)), np.full(len(pos), np.inf), 1.0, None, None
+    return np.zeros(len(pos)), np.full(len(pos), np.inf), 1.0, as_period(None), as_volume(None)
 
 
 def _lattice(dim, n=9, spacing=0.1):
@@ -92,7 +92,7 @@ def test_shear_rate_of_linear_fields(dim):
     rows = np.ones(len(pos), bool)
     shear = np.zeros_like(pos)
     shear[:, 0] = 3.0 * pos[:, 2]  # simple shear u_x = G z: gdot = |G|
-    g = shear_rate(pos, shear, ip, ix, rows, re, n0, dim, *_plain_walls(pos), None)
+    g = shear_rate(pos, shear, ip, ix, rows, re, n0, dim, *_plain_walls(pos), absent(None, 3))
     assert g[c] == pytest.approx(3.0, rel=1e-10)
     # a general linear field u = G r: gdot = sqrt(2 D:D), D = (G + G^T) / 2
     grad = np.array([[0.5, -1.0, 2.0], [0.3, 0.2, 0.7], [-1.5, 0.4, -0.7]])
@@ -101,7 +101,7 @@ def test_shear_rate_of_linear_fields(dim):
         grad[:, 1] = 0.0
     u = pos @ grad.T
     d = 0.5 * (grad + grad.T)
-    g = shear_rate(pos, u, ip, ix, rows, re, n0, dim, *_plain_walls(pos), None)
+    g = shear_rate(pos, u, ip, ix, rows, re, n0, dim, *_plain_walls(pos), absent(None, 3))
     assert g[c] == pytest.approx(np.sqrt(2.0 * (d * d).sum()), rel=1e-10)
 
 

@@ -5,7 +5,7 @@ import pytest
 
 from snowmps.geometry import lattice_block
 from snowmps.neighbors import NeighborList
-from snowmps.operators import lattice_constants
+from snowmps.operators import absent, as_period, as_volume, lattice_constants
 from snowmps.physics.rheology import shear_rate
 from snowmps.physics.stress import (gradient_matrices, near_free_surface, stress_operator,
                                    velocity_gradient)
@@ -29,7 +29,7 @@ def _slab(layers=8, depth_layers=4, jitter=0.0, seed=0, dim=2, length=12):
     moving[:len(fluid)] = True
     depth = np.where(moving, 0.0, -pos[:, 2])
     nb = NeighborList.build(pos, 3.1 * L0, 0.0)
-    gap = wall_gap(pos, nb.indptr, nb.indices, moving, depth, None)
+    gap = wall_gap(pos, nb.indptr, nb.indices, moving, depth, as_period(None))
     return pos, moving, depth, nb, gap
 
 
@@ -49,7 +49,7 @@ def test_gradient_matrices_reproduce_the_measured_shear_rate():
     tensor = velocity_gradient(g, known, vel[rows])
     assert np.allclose(tensor, np.moveaxis(grad, 2, 0), rtol=1e-14, atol=1e-14)
     theirs = shear_rate(pos, vel, nb.indptr, nb.indices, moving, re, n0, 2, depth, gap, 6.0,
-                        None, None, None)[rows]
+                        as_period(None), as_volume(None), absent(None, 3))[rows]
     assert np.allclose(mine, theirs, rtol=1e-12, atol=1e-12)
 
 
@@ -223,7 +223,7 @@ def test_the_pairs_and_the_particle_stress_share_eta_prime():
 def test_near_free_surface_marks_the_surface_and_its_stencil():
     pos, moving, depth, nb, gap = _slab(layers=6)
     top = moving & np.isclose(pos[:, 2], 5.5 * L0)
-    near = near_free_surface(pos, nb.indptr, nb.indices, moving, top, 2.1 * L0, None)
+    near = near_free_surface(pos, nb.indptr, nb.indices, moving, top, 2.1 * L0, as_period(None))
     z = pos[:, 2]
     assert np.all(near[top])
     assert np.all(near[moving & (z > 3.4 * L0)])  # within 2.1 l0 of the top layer

@@ -28,15 +28,13 @@ from dataclasses import dataclass, field
 import numba as nb
 import numpy as np
 
-from .operators import as_period, displacement, wrap
+from .operators import as_period, displacement, is_periodic, wrap
 
 
 @nb.njit(inline="always")
 def _is_periodic(period, k):
-    """Axis k periodic? ``period`` is a float64[3] or ``None`` (compiled to False)."""
-    if period is None:
-        return False
-    return period[k] > 0.0
+    """Axis k periodic? ``period`` is a float64[3] (0 on the open axes) or empty (none)."""
+    return period.shape[0] > 0 and period[k] > 0.0
 
 
 @nb.njit(cache=True)
@@ -196,7 +194,7 @@ def filter_csr(position, indptr, indices, cutoff: float, period=None):
 
 
 def _periodic_arrays(period, lo):
-    """(period, lo) normalised: period float64[3] or None (nothing periodic), lo float64[3]."""
+    """(period, lo) normalised: period float64[3] (empty: nothing periodic), lo float64[3]."""
     period = as_period(period)
     lo = np.zeros(3) if lo is None else np.ascontiguousarray(lo, dtype=np.float64)
     if lo.shape != (3,):
@@ -222,7 +220,7 @@ def cell_grid(position: np.ndarray, cell_size: float, period=None, lo=None):
         hi = np.zeros(3)
     shape = np.maximum(np.floor((hi - origin) / cell_size).astype(np.int64) + 1, 1)
     size = np.full(3, float(cell_size))
-    for k in [] if period is None else np.flatnonzero(period > 0.0):
+    for k in np.flatnonzero(period > 0.0):
         ncell = int(np.floor(period[k] / cell_size))
         if ncell < 3:
             raise ValueError(
@@ -380,7 +378,7 @@ def brute_force_neighbors(position: np.ndarray, cutoff: float, period=None) -> l
     the minimum image."""
     period = as_period(period)
     d = position[None, :, :] - position[:, None, :]
-    if period is not None:
+    if is_periodic(period):
         length = np.where(period > 0.0, period, 1.0)
         d = np.where(period > 0.0, d - length * np.floor(d / length + 0.5), d)
     d2 = (d**2).sum(axis=-1)
@@ -403,7 +401,7 @@ class NeighborList:
     skin: float
     reference_position: np.ndarray
     builds: int = 0
-    period: np.ndarray | None = None  # m per axis (0 = open axis); None = nothing periodic
+    period: np.ndarray = field(default_factory=lambda: np.empty(0))  # m per axis; empty: open
     lo: np.ndarray = field(default_factory=lambda: np.zeros(3))  # periodic box corner, m
     near_radius: float = 0.0  # the near list holds the pairs within near_radius + skin
     near_indptr: np.ndarray | None = None  # None: no near list (within() gives the full one)
@@ -470,7 +468,7 @@ def _max_displacement(a, b, period):
         dx = a[i, 0] - b[i, 0]
         dy = a[i, 1] - b[i, 1]
         dz = a[i, 2] - b[i, 2]
-        if period is not None:
+        if period.shape[0] > 0:
             dx = wrap(dx, period[0])
             dy = wrap(dy, period[1])
             dz = wrap(dz, period[2])

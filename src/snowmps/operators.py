@@ -5,19 +5,29 @@ computed (others get 0); ``contributes`` selects the particles that count as nei
 Positions are (N, 3); ``dim`` is the d of Eqs. 4-5 (2 or 3).
 
 Periodic boundaries: every pair kernel takes ``period`` as its last argument, a float64 array
-of shape (3,) with the box length per axis in metres (0.0 = that axis is not periodic), or
-``None`` when no axis is. Pair vectors r_j - r_i come from :func:`displacement`,
-the minimum image per periodic axis; a kernel should use ``period`` only through
-:func:`displacement` (or test ``period is None`` before indexing it), since the step passes
-``None`` for open runs, which numba compiles without any wrapping cost.
-:func:`wrap_positions` maps positions back into [lo, lo + L).
+of shape (3,) with the box length per axis in metres (0.0 = that axis is not periodic), or an
+empty array when no axis is (:func:`as_period`). Pair vectors r_j - r_i come from
+:func:`displacement`, the minimum image per periodic axis. :func:`wrap_positions` maps
+positions back into [lo, lo + L).
 
 Particle volumes: the neighbour sums of Eqs. 4, 5 and 7 are sums over neighbour volumes of
 l0^d each. A particle may carry another volume, ``omega_j = V_j / l0^d``, and every sum
 weighs neighbour j by it: w_ij -> omega_j w_ij (the ``volume`` argument after ``period``;
-``None`` means omega = 1 for all, compiled without any cost, as for ``period``). The guards
-of a dense wall face (Saito et al. 2012, Fig. 3; ``geometry.refine_wall_face``) have
-omega = 0: they count in no sum.
+an empty array means omega = 1 for all, :func:`as_volume`). The guards of a dense wall face
+(Saito et al. 2012, Fig. 3; ``geometry.refine_wall_face``) have omega = 0: they count in no
+sum.
+
+One machine-code version per kernel: numba compiles a version for each combination of
+argument types it is called with, and ``None`` is a type of its own, so an optional array
+passed as ``None`` in some runs and as an array in others doubled the kernels a run and the
+test suite compile (measured on the suite: 83 versions of 51 kernels, 3-15 s each, about
+250 s of its 650 s with an empty kernel cache). So no kernel takes ``None``: an absent
+period, volume or optional per-particle array is an empty array (:func:`as_period`,
+:func:`as_volume`, :func:`absent`; tested with :func:`given`). The test this adds is one
+per pair, on the array's length, always answered the same way in a run; results are
+bit-identical to the ``None`` versions (validation/house_hashes.py). An all-zero period
+passed as (3,) would work too, but wraps each component through a branch: measured, the
+pair kernels were 10-20 % slower that way.
 
 Compiled kernels (``nb.njit``) have no default arguments: numba compiles one machine-code
 version per combination of argument types, and an argument left out (``omitted``) is a
@@ -60,38 +70,65 @@ def wrap(d, length):
 
 @nb.njit(inline="always", cache=True)
 def displacement(position, i, j, period):
-    """r_j - r_i as a tuple (dx, dy, dz), minimum image on every axis with period[k] > 0.
-
-    ``period`` is a float64[3] array, or ``None`` for "no axis periodic": numba compiles the
-    ``None`` case without any wrap (the branch is pruned at compile time), so open runs pay
-    nothing for periodic support."""
+    """r_j - r_i as a tuple (dx, dy, dz), minimum image on every axis with period[k] > 0
+    (``period`` a float64[3] array, or empty when no axis is periodic)."""
     dx = position[j, 0] - position[i, 0]
     dy = position[j, 1] - position[i, 1]
     dz = position[j, 2] - position[i, 2]
-    if period is None:
+    if period.shape[0] == 0:
         return dx, dy, dz
     return wrap(dx, period[0]), wrap(dy, period[1]), wrap(dz, period[2])
 
 
 @nb.njit(inline="always", cache=True)
+def given(array):
+    """Was the optional per-particle ``array`` passed (not :func:`absent`, i.e. not empty)?"""
+    return array.shape[0] > 0
+
+
+@nb.njit(inline="always", cache=True)
 def share(volume, j):
-    """omega_j: neighbour j's volume in units of l0^d (1 when ``volume`` is None)."""
-    if volume is None:
+    """omega_j: neighbour j's volume in units of l0^d (1 when ``volume`` is empty)."""
+    if volume.shape[0] == 0:
         return 1.0
     return volume[j]
 
 
-def as_period(period) -> np.ndarray | None:
-    """Python-side normalisation of a ``period`` argument: ``None`` or all zeros -> ``None``
-    (nothing periodic: the kernels' cheap path), else a contiguous float64[3] array."""
+def as_period(period) -> np.ndarray:
+    """Python-side normalisation of a ``period`` argument: a contiguous float64[3] array, or
+    an empty one for ``None`` or all zeros (nothing periodic)."""
     if period is None:
-        return None
+        return np.empty(0)
     out = np.ascontiguousarray(period, dtype=np.float64)
+    if out.shape == (0,):
+        return out
     if out.shape != (3,):
         raise ValueError(f"period must have 3 components (m per axis), got shape {out.shape}")
     if (out < 0.0).any():
         raise ValueError(f"periodic lengths must be >= 0 m, got {out.tolist()}")
-    return out if (out > 0.0).any() else None
+    return out if (out > 0.0).any() else np.empty(0)
+
+
+def is_periodic(period) -> bool:
+    """Python side: does the normalised ``period`` make any axis periodic?"""
+    return period.shape[0] > 0
+
+
+def as_volume(volume) -> np.ndarray:
+    """Python-side normalisation of a ``volume`` argument: a contiguous float64 array, empty
+    for ``None`` (omega = 1 for every particle)."""
+    if volume is None:
+        return np.empty(0)
+    return np.ascontiguousarray(volume, dtype=np.float64)
+
+
+def absent(array, width: int = 0, dtype=np.float64) -> np.ndarray:
+    """An optional per-particle array for a kernel: the array itself (contiguous, of
+    ``dtype``), or, for ``None``, an empty one of shape (0,) or (0, width) (see
+    :func:`given`)."""
+    if array is None:
+        return np.empty((0, width) if width else 0, dtype=dtype)
+    return np.ascontiguousarray(array, dtype=dtype)
 
 
 @nb.njit(inline="always")
@@ -119,7 +156,7 @@ def wrap_positions(position, lo, length, rows):
     (the step passes the moving particles: walls are never moved)."""
     n = position.shape[0]
     for i in nb.prange(n):
-        if rows is not None and not rows[i]:
+        if rows.shape[0] > 0 and not rows[i]:
             continue
         for k in range(3):
             if length[k] > 0.0:
@@ -223,7 +260,7 @@ def corrected_gradient(position, phi, indptr, indices, rows, corrected, contribu
 
     ``extra_sum`` (n, 3) and ``extra_moment`` (n, 6: xx, xy, xz, yy, yz, zz) are neighbours
     that are not particles, added to the sum and to M_i before the inversion: the surface
-    walls' virtual points (walls/stamps.py). None: none.
+    walls' virtual points (walls/stamps.py); empty (:func:`absent`): none.
     """
     n = position.shape[0]
     out = np.zeros((n, 3))
@@ -256,11 +293,11 @@ def corrected_gradient(position, phi, indptr, indices, rows, corrected, contribu
                     m11 += w * dy * dy
                     m12 += w * dy * dz
                     m22 += w * dz * dz
-        if extra_sum is not None:
+        if given(extra_sum):
             gx += extra_sum[i, 0]
             gy += extra_sum[i, 1]
             gz += extra_sum[i, 2]
-        if extra_moment is not None and flagged:
+        if given(extra_moment) and flagged:
             m00 += extra_moment[i, 0]
             m01 += extra_moment[i, 1]
             m02 += extra_moment[i, 2]
@@ -300,14 +337,15 @@ def gradient_from(position, phi, phi_ref, indptr, indices, rows, contributes, re
     d/n0 sum_j (phi_j - ref_i) (r_j - r_i) / |r_j - r_i|^2 w_ij."""
     unflagged = np.zeros(position.shape[0], dtype=np.bool_)
     return corrected_gradient(position, phi, indptr, indices, rows, unflagged, contributes, re,
-                              n0, dim, as_period(period), volume, phi_ref, 0.05, None, None)
+                              n0, dim, as_period(period), as_volume(volume), phi_ref, 0.05,
+                              absent(None, 3), absent(None, 6))
 
 
 def gradient(position, phi, indptr, indices, rows, contributes, re, n0, dim, period=None,
              volume=None):
     """Eq. 4: grad phi_i = d/n0 sum_j (phi_j - phi_i) (r_j - r_i) / |r_j - r_i|^2 w_ij."""
     return gradient_from(position, phi, phi, indptr, indices, rows, contributes, re, n0, dim,
-                         as_period(period), volume)
+                         period, volume)
 
 
 @nb.njit(parallel=True, cache=True)

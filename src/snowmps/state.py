@@ -126,11 +126,11 @@ class ParticleState:
             self.relative_volume = np.ones(len(self.kind))
 
     @property
-    def volumes(self) -> np.ndarray | None:
-        """``relative_volume`` for the kernels, or None when every particle has 1 (the
-        kernels' compiled fast path; results are bit-identical either way)."""
+    def volumes(self) -> np.ndarray:
+        """``relative_volume`` for the kernels, or an empty array when every particle has 1
+        (the kernels then skip reading it; results are bit-identical either way)."""
         v = self.relative_volume
-        return None if bool(np.all(v == 1.0)) else v
+        return np.empty(0) if bool(np.all(v == 1.0)) else v
 
     def copy(self) -> "ParticleState":
         return ParticleState(**{k: v.copy() for k, v in self.__dict__.items()})

@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 
 from .model import MPSModel
 from .neighbors import NeighborList, cell_order
+from .operators import as_period
 from .solvers.linear import PressureSolver, SolveInfo
 from .stages.context import StepContext, timed
 from .stages.erosion import erode
@@ -93,8 +94,8 @@ class Workspace:
         self.walls = make_walls(model, geometry)  # geometry: the case's walls as bodies
         self.neighbors: NeighborList | None = None
         self.builds = 0
-        # None when no axis is periodic: the kernels then compile without any wrapping
-        self.period = model.period if model.is_periodic else None
+        # float64[3], empty when no axis is periodic (one compiled version: operators.py)
+        self.period = as_period(model.period)
         self.lo = model.periodic_origin
         self.strength = None  # this step's Coulomb normal-stress terms (stages/rheology.py)
 

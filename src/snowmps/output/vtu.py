@@ -28,7 +28,7 @@ def write_vtu(path: Path, state: ParticleState) -> None:
         "mobilised": state.mobilised.astype(np.int8),
         "tag": state.tag.astype(np.int32),  # obstacle index, -1 elsewhere
     }
-    if state.volumes is not None:  # 0 marks the guards of a dense wall face (Fig. 3)
+    if state.volumes.shape[0] > 0:  # 0 marks the guards of a dense wall face (Fig. 3)
         point_data["relative_volume"] = state.relative_volume
     mesh = meshio.Mesh(state.position, cells, point_data=point_data)
     with atomic_path(path) as tmp:

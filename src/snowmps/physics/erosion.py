@@ -57,7 +57,7 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
-from ..operators import displacement
+from ..operators import displacement, given
 from ..params import Settings, flag, param
 from ..state import Kind
 
@@ -93,7 +93,7 @@ def _slope_tangent(position, kind, indptr, indices, i, down, re, period, wall_be
     """tan(theta) of the bed under particle i from its fixed neighbours within re and the
     surface walls' ``wall_bed`` (inf for an overhang or a vertical wall, -1 without either)."""
     bx = by = bz = 0.0
-    if wall_bed is not None:
+    if given(wall_bed):
         bx, by, bz = wall_bed[i, 0], wall_bed[i, 1], wall_bed[i, 2]
     for kk in range(indptr[i], indptr[i + 1]):
         j = indices[kk]
@@ -127,7 +127,8 @@ def transitions(position, velocity, kind, pressure, mobilised, indptr, indices, 
     ``min_load`` the smallest load p counted (Pa): rho |g| l0 / 2, the weight of half a
     particle layer, which a free-surface particle's Dirichlet p = 0 leaves out.
     ``wall_support`` (bool) and ``wall_bed`` ((n, 3), sum w r / r^2): what the surface walls
-    add to the support and to the bed direction (walls/surface.py); None: particle walls.
+    add to the support and to the bed direction (walls/surface.py); empty
+    (operators.absent): particle walls.
     ``as_printed``: Eq. 23 as printed (``rule = "paper"``), p against c + p tan(phi) alone."""
     n = position.shape[0]
     deposit = np.zeros(n, dtype=np.bool_)
@@ -150,7 +151,7 @@ def transitions(position, velocity, kind, pressure, mobilised, indptr, indices, 
             if not mobilised[i] or speed2 >= v2:
                 continue
             supported = False
-            if wall_support is not None:
+            if given(wall_support):
                 supported = wall_support[i]
             for kk in range(indptr[i], indptr[i + 1]):
                 j = indices[kk]

@@ -35,7 +35,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from ..operators import displacement, weight
+from ..operators import absent, as_period, displacement, weight
 
 SWEEPS = 8  # layers whose depth is followed (deeper, the solved pressure is lithostatic)
 ABOVE_MIN, ABOVE_MAX, LATERAL = 0.5, 1.8, 1.2  # the next layer up, in l0
@@ -136,9 +136,7 @@ def bed_normals(position, indptr, indices, moving, re, period, gravity, wall_g=N
     """Unit bed normal per particle (rows: the moving ones; see the module docstring)."""
     g = np.asarray(gravity, dtype=np.float64)
     up = -g / max(float(np.linalg.norm(g)), 1e-300)
-    empty = np.zeros((0, 3))
-    raw = _bed_sums(position, indptr, indices, moving, re, period,
-                    empty if wall_g is None else np.ascontiguousarray(wall_g))
+    raw = _bed_sums(position, indptr, indices, moving, re, as_period(period), absent(wall_g, 3))
     norm = np.sqrt((raw ** 2).sum(axis=1))
     known = moving & (norm > 0.0)
     normal = np.zeros_like(raw)
@@ -157,6 +155,7 @@ def overburden(position, indptr, indices, moving, snow, spacing, re, period, gra
     """(p_ob (Pa), (g . -n)_+ (m/s^2), n) per moving particle, 0 elsewhere (module docstring).
     ``indptr, indices``: a neighbour list reaching at least 1.8 l0 (and r_e for the bed
     normal)."""
+    period = as_period(period)
     normal = bed_normals(position, indptr, indices, moving, re, period, gravity, wall_g)
     depth = np.where(moving, 0.5 * spacing, 0.0)
     for _ in range(SWEEPS):

@@ -38,8 +38,8 @@ import numba as nb
 import numpy as np
 import scipy.sparse as sp
 
-from ..operators import (as_period, close_pair, corrected_gradient, displacement, divergence,
-                         gradient_from, share, weight)
+from ..operators import (absent, as_period, as_volume, close_pair, corrected_gradient,
+                         displacement, divergence, gradient_from, share, weight)
 
 SOURCE_TERMS = ("koshizuka-oka", "tanaka-masunaga")
 # the relaxation coefficient of each source term, as measured (docs/numerics.md, step 5)
@@ -56,7 +56,7 @@ def source_term(name: str, *, position, velocity, number_density, indptr, indice
         s = -relaxation * rho / dt**2 * density_error
     elif name == "tanaka-masunaga":
         div = divergence(position, velocity, indptr, indices, rows, all_particles, re, n0, dim,
-                         as_period(period), volume)
+                         as_period(period), as_volume(volume))
         s = rho / dt * div - relaxation * rho / dt**2 * density_error
     else:
         raise ValueError(f"unknown pressure source term {name!r}; valid: {', '.join(SOURCE_TERMS)}")
@@ -232,9 +232,10 @@ def assemble_ppe(position, indptr, indices, has_pressure, dirichlet, number_dens
     by no other row, so the system for the pressure-carrying particles is unchanged. The step
     uses them to keep the matrix's size (and its AMG hierarchy) while walls become active.
     ``period``: periodic box lengths (m, 0 = open axis), see :mod:`snowmps.operators`;
-    ``volume``: the particles' omega (module docstring), None = 1.
+    ``volume``: the particles' omega (module docstring), None or empty = 1.
     """
     period = as_period(period)
+    volume = as_volume(volume)
     dirichlet = dirichlet & has_pressure
     rows_mask = has_pressure if rows_mask is None else rows_mask | has_pressure
     index, m = _compact_index(rows_mask)
@@ -255,7 +256,7 @@ def assemble_ppe(position, indptr, indices, has_pressure, dirichlet, number_dens
         dirichlet = dirichlet.copy()
         dirichlet[rows[pins]] = True
     b = -(lam * n0_lap / (2.0 * dim)) * source[rows]
-    if volume is not None:
+    if volume.shape[0] > 0:
         b *= volume[rows]
     b[dirichlet[rows] | ~has_pressure[rows]] = 0.0
     if dirichlet_value is not None:  # known p at the Dirichlet particles (0 elsewhere)
@@ -325,13 +326,13 @@ def pressure_gradient(name, position, pressure, indptr, indices, moving, has_pre
     their sum r w / r^2 (for the offset p_i - p^_i of ``koshizuka-oka``), ``wall_m`` their
     moments (for ``corrected``); None: particle walls, already among the neighbours.
     """
-    period = as_period(period)
+    period, volume = as_period(period), as_volume(volume)
     if name not in GRADIENTS:
         raise ValueError(f"unknown pressure gradient {name!r}; valid: {', '.join(GRADIENTS)}")
     if name == "corrected":
         return corrected_gradient(position, pressure, indptr, indices, moving, moving,
                                   has_pressure, re, n0, dim, period, volume, pressure, 0.05,
-                                  wall_hg, wall_m)
+                                  absent(wall_hg, 3), absent(wall_m, 6))
     if name == "plain":
         reference = pressure
     else:
@@ -364,8 +365,8 @@ def half_layer_pressure(position, pressure, indptr, indices, surface, has_pressu
     consistent gradient, every pressure is rho g l0/2 lower (docs/validation.md).
     """
     grad = corrected_gradient(position, pressure, indptr, indices, surface, surface,
-                              has_pressure, re, n0, dim, as_period(period), volume, pressure,
-                              0.05, wall_hg, wall_m)
+                              has_pressure, re, n0, dim, as_period(period), as_volume(volume),
+                              pressure, 0.05, absent(wall_hg, 3), absent(wall_m, 6))
     return 0.5 * spacing * np.sqrt((grad ** 2).sum(axis=1))
 
 

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
-from ..operators import displacement, share, weight
+from ..operators import displacement, given, share, weight
 from ..params import Settings, param
 from .bed import BED_FRICTIONS
 from .walls import wall_factor
@@ -173,7 +173,7 @@ def shear_rate(position, velocity, indptr, indices, rows, re, n0, dim, wall_dept
     particles with a depth carry the mirrored no-slip velocity of physics/viscosity.py, others
     their own, normally zero, velocity). ``wall_s`` (n, 3): the surface walls' sum
     sum_k omega beta_k w r / r^2 (walls/stamps.py), whose velocity -(beta_k - 1) u_i gives
-    grad u_a its part -u_i,a wall_s (None: no surface walls)."""
+    grad u_a its part -u_i,a wall_s (empty, operators.absent: no surface walls)."""
     n = position.shape[0]
     out = np.zeros(n)
     rows_on = np.flatnonzero(rows)  # balanced threads (see operators.py)
@@ -202,7 +202,7 @@ def shear_rate(position, velocity, indptr, indices, rows, re, n0, dim, wall_dept
             gzx += uz * dx
             gzy += uz * dy
             gzz += uz * dz
-        if wall_s is not None:
+        if given(wall_s):
             sx, sy, sz = wall_s[i, 0], wall_s[i, 1], wall_s[i, 2]
             ux, uy, uz = velocity[i, 0], velocity[i, 1], velocity[i, 2]
             gxx -= ux * sx

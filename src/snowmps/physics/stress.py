@@ -32,7 +32,7 @@ import numba as nb
 import numpy as np
 import scipy.sparse as sp
 
-from ..operators import as_period, displacement, share, weight
+from ..operators import as_period, as_volume, displacement, share, weight
 from .viscosity import moving_row_counts
 from .walls import wall_factor
 
@@ -113,7 +113,7 @@ def gradient_matrices(position, velocity, indptr, indices, moving, *, re, n0, di
     ``wall_s`` (n, 3): the surface walls' sum_k omega beta_k w r / r^2 (walls/stamps.py), on
     the diagonal as -wall_s (the wall's mirrored velocity is -(beta - 1) u_i).
     """
-    period = as_period(period)
+    period, volume = as_period(period), as_volume(volume)
     rows = np.flatnonzero(moving)
     index = np.full(len(moving), -1, dtype=np.int64)
     index[rows] = np.arange(len(rows))

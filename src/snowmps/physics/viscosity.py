@@ -39,7 +39,7 @@ import numba as nb
 import numpy as np
 import scipy.sparse as sp
 
-from ..operators import as_period, displacement, share, weight
+from ..operators import as_period, as_volume, displacement, share, weight
 from .rheology import law_viscosity
 from .walls import wall_factor
 
@@ -167,7 +167,7 @@ def assemble_viscous(position, velocity, indptr, indices, moving, eta, *, rho, g
     CSR (symmetric, strictly diagonally dominant, so SPD), rhs is (m, 3), rows the particle
     indices of the matrix rows.
     """
-    period = as_period(period)
+    period, volume = as_period(period), as_volume(volume)
     n = len(moving)
     wall_depth = np.zeros(n) if wall_depth is None else wall_depth
     gap = np.full(n, np.inf) if gap is None else gap

@@ -168,7 +168,10 @@ class PressureSolver:
         None = A itself."""
         if self.method == "jacobi-cg":
             t0 = time.perf_counter()
-            x, it, res = jacobi_cg(a.indptr, a.indices, a.data, b, x0, self.rtol, self.maxiter)
+            # contiguous b and x0: one compiled version (a column of a (m, 3) right-hand
+            # side is a strided view)
+            x, it, res = jacobi_cg(a.indptr, a.indices, a.data, np.ascontiguousarray(b),
+                                   np.ascontiguousarray(x0), self.rtol, self.maxiter)
             return x, SolveInfo(it, res, res <= self.rtol, 0.0, time.perf_counter() - t0, False)
         return self._solve_amg(a, b, x0, preconditioner_matrix)
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..operators import absent
 from ..physics.erosion import apply_transitions, transitions
 from ..state import Kind
 
@@ -40,6 +41,7 @@ def erosion_deposition(state, model, nb, period, walls=None) -> tuple[int, int]:
                                  model.rheology.adhesive_force, model.rheology.tan_phi,
                                  e.deposition_speed, e.erosion_speed,
                                  0.5 * rho * float(np.linalg.norm(g)) * model.spacing,
-                                 period, support, bed, e.rule == "paper")
+                                 period, absent(support, dtype=np.bool_), absent(bed, 3),
+                                 e.rule == "paper")
     apply_transitions(state, deposit, erode)
     return int(deposit.sum()), int(erode.sum())

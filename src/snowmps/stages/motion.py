@@ -18,7 +18,7 @@ def advance(ctx, position, velocity):
 
 def wrap(ctx, position) -> None:
     """In place: moving particles back into the periodic box (nothing when no axis is)."""
-    if ctx.period is not None:
+    if ctx.model.is_periodic:
         wrap_positions(position, ctx.work.lo, ctx.period, ctx.moving)
 
 

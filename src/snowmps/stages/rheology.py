@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..operators import absent, as_period, as_volume
 from ..physics.bed import bed_load, bed_rows, slip_gap
 from ..physics.overburden import coulomb_normal_stress, overburden
 from ..physics.rheology import shear_rate
@@ -43,8 +44,8 @@ def effective_viscosity(state, model, nb, moving: np.ndarray, gap: np.ndarray, p
         return np.zeros(state.size), np.where(moving, eta0, 0.0)
     gdot = shear_rate(state.position, state.velocity, *nb.within(model.re_shear_rate), moving,
                       model.re_shear_rate, model.lattice_shear_rate.n0, model.dim,
-                      state.wall_depth, gap, model.viscous.wall_mirror_beta_max, period, volume,
-                      wall_s)
+                      state.wall_depth, gap, model.viscous.wall_mirror_beta_max, as_period(period),
+                      as_volume(volume), absent(wall_s, 3))
     eta = model.rheology.viscosity(gdot, coulomb_normal_stress(strength, state.pressure), eta0)
     eta[~moving] = 0.0
     return gdot, eta

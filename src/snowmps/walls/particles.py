@@ -80,7 +80,7 @@ class ParticleWalls(WallModel):
         """Fig. 3's wall layout (``wall_refinement = 2``): the walls' face layer completed to
         l0/2 along the wall by volume-less guards (geometry.refine_wall_face), once: a state
         restored from a checkpoint already carries them."""
-        if model.walls.wall_refinement == 2 and state.volumes is None:
+        if model.walls.wall_refinement == 2 and state.volumes.shape[0] == 0:
             return refine_wall_face(state, model.spacing, model.dim, model.periodic_lo,
                                     model.periodic_length)
         return state
