@@ -11,8 +11,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-RUN = ["-m", "snowmps.cli", "run", "slope-runout", "--spacing", "0.02", "--end-time", "1.0",
-       "--checkpoint-interval", "0.1", "--quiet", "--no-figures", "--out"]
+# 0.5 s of the 2D slope, a snapshot and a checkpoint every 0.05 s (11 snapshots, as the 1 s
+# run with the case's 0.1 s had: the random kills have as many points to fall between)
+RUN = ["-m", "snowmps.cli", "run", "slope-runout", "--spacing", "0.02", "--end-time", "0.5",
+       "--output-interval", "0.05", "--checkpoint-interval", "0.05", "--quiet", "--no-figures",
+       "--out"]
 
 
 def _env():

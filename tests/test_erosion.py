@@ -104,30 +104,10 @@ def test_parameters_are_checked():
         ErosionDeposition(contact_distance=5.0)
 
 
-def test_improved_model_deposits_and_conserves_snow(tmp_path):
-    """Coarse stopping run (l0 = 2 cm, 2 s): the improved model leaves a deposit at rest, the
-    mass balance closes in every row of timeseries.csv, and the summary has the totals."""
-    import json
-
-    from snowmps.output.timeseries import read_timeseries
-
-    case = slope_runout(spacing=0.02, end_time=2.0)
-    snow0 = case.state.count(Kind.MOVING)
-    summary = Simulation(case, tmp_path, progress=False, write_snapshots=False).run()
-    ts = read_timeseries(tmp_path / "timeseries.csv")
-    total = ts["moving"] + ts["erodible"]
-    assert (total == snow0).all() and (ts["snow_total"] == snow0).all()
-    assert (ts["moving"] == snow0 - ts["deposited_total"] + ts["eroded_total"]).all()
-    assert (np.diff(ts["deposited_total"]) == ts["deposited"][1:]).all()
-    mb = json.loads((tmp_path / "summary.json").read_text())["mass_balance"]
-    assert mb["deposited_particles"] == summary["mass_balance"]["deposited_particles"] > 0
-    assert ts["erodible"][-1] > 0.5 * total[0]  # most of the snow has come to rest
-    assert ts["kinetic_energy_J"][-1] < 0.01 * ts["kinetic_energy_J"].max()
-
-
 def test_erosion_threshold_static_against_flowing(tmp_path):
-    static = covered_slope(slope_deg=20.0, end_time=0.6)
-    flowing = covered_slope(slope_deg=35.0, viscosity=0.012, end_time=0.6)
+    # 0.4 s (measured: the flowing layer has entrained 72 cover particles by 0.3 s)
+    static = covered_slope(slope_deg=20.0, end_time=0.4)
+    flowing = covered_slope(slope_deg=35.0, viscosity=0.012, end_time=0.4)
     eroded = []
     for case in (static, flowing):
         s = Simulation(case, None, progress=False).run()

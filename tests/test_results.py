@@ -14,9 +14,11 @@ from snowmps.scenario.terrain import read_dem
 
 @pytest.fixture(scope="module")
 def stopping_run(tmp_path_factory):
-    """The improved model on the 2D slope with runout (l0 = 2 cm, 2.5 s): it deposits."""
+    """The improved model on the 2D slope with runout (l0 = 2 cm, 1.8 s): it deposits
+    (measured: 47 of its 50 particles from 1.7 s on, the kinetic energy 0.6 % of its peak at
+    1.7 s and 1e-7 at 2 s)."""
     out = tmp_path_factory.mktemp("results") / "slope"
-    assert main(["run", "slope-runout", "--spacing", "0.02", "--end-time", "2.5", "--quiet",
+    assert main(["run", "slope-runout", "--spacing", "0.02", "--end-time", "1.8", "--quiet",
                  "--out", str(out)]) == 0
     return out
 
@@ -31,6 +33,21 @@ def test_front_is_monotone_while_the_snow_advances(stopping_run):
     summary = json.loads((stopping_run / "summary.json").read_text())
     assert summary["results"]["runout_m"] == pytest.approx(front[k], rel=1e-9)
     assert summary["results"]["peak_speed_m_s"] == pytest.approx(ts["max_speed_m_s"].max())
+
+
+def test_improved_model_deposits_and_conserves_snow(stopping_run):
+    """The improved model leaves a deposit at rest, the mass balance closes in every row of
+    timeseries.csv, and the summary has the totals."""
+    ts = read_timeseries(stopping_run / "timeseries.csv")
+    snow0 = ts["moving"][0] + ts["erodible"][0]
+    total = ts["moving"] + ts["erodible"]
+    assert snow0 == 50 and (total == snow0).all() and (ts["snow_total"] == snow0).all()
+    assert (ts["moving"] == snow0 - ts["deposited_total"] + ts["eroded_total"]).all()
+    assert (np.diff(ts["deposited_total"]) == ts["deposited"][1:]).all()
+    mb = json.loads((stopping_run / "summary.json").read_text())["mass_balance"]
+    assert mb["deposited_particles"] == ts["deposited_total"][-1] > 0
+    assert ts["erodible"][-1] > 0.5 * total[0]  # most of the snow has come to rest
+    assert ts["kinetic_energy_J"][-1] < 0.01 * ts["kinetic_energy_J"].max()
 
 
 def test_deposit_volume_from_the_raster_matches_the_deposited_particles(stopping_run):
@@ -92,7 +109,8 @@ def test_compare_overlays_runs_and_animation_is_a_gif(stopping_run, tmp_path):
     from PIL import Image
 
     with Image.open(gif) as im:
-        assert im.n_frames >= 20  # one per snapshot (every 0.1 s of 2.5 s)
+        # one per snapshot (every 0.1 s of 1.8 s: 19)
+        assert im.n_frames == len(list(stopping_run.glob("particles_*.vtu"))) == 19
 
 
 def test_report_loads_in_a_headless_browser_with_every_image(stopping_run, render):

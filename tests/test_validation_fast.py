@@ -40,7 +40,8 @@ def test_the_pressure_datum_of_each_gradient_and_surface_condition(tmp_path):
                 "water defaults": {}}
     for name, options in variants.items():
         out = tmp_path / name
-        r = hydrostatic.run(2, out, spacing=0.025, end_time=1.0, progress=False, **options)
+        # 0.5 s: the layers' pressures are those of 1 s to 0.003 rho g l0 (measured)
+        r = hydrostatic.run(2, out, spacing=0.025, end_time=0.5, progress=False, **options)
         assert r.errors["leaked_particles"] == 0 and r.errors["max_rise_l0"] < 0.1
         profile = np.loadtxt(out / "profile.csv", delimiter=",", skiprows=1)
         layers[name] = profile[::-1, 1][:4] / rho_g_l0
@@ -82,10 +83,12 @@ def test_dam_break_3d_coarse(tmp_path):
 
 
 def test_dam_break_2d_coarse(tmp_path):
-    # a/l0 = 20 (800 fluid particles) at the validation's Courant number 0.025. Measured:
-    # 12.3 % max front error (22.8 % at a/10, 9.8 % at a/40: it converges towards Martin &
-    # Moyce, docs/validation.md); particle count conserved.
-    r = dam_break.run(2, tmp_path, spacing=0.01, progress=False)
+    # a/l0 = 20 (800 fluid particles) at Courant 0.1, a quarter of the validation's steps
+    # (707 instead of 2,411). Measured (docs/validation.md, "Accuracy at the defaults"):
+    # 12.77 % max front error (10.48 % at Courant 0.025, 8.54 % at the standard a/40 and
+    # 0.025); particle count conserved. The bound catches a broken water scheme, which runs
+    # 20-30 % off (a/40 with the Koshizuka-Oka source: 20 %).
+    r = dam_break.run(2, tmp_path, spacing=0.01, progress=False, courant=0.1)
     e = r.errors
     assert e["fluid_particles_final"] == e["fluid_particles"]
     assert e["compared_points"] >= 4
