@@ -18,22 +18,19 @@ an empty array means omega = 1 for all, :func:`as_volume`). The guards of a dens
 sum.
 
 One machine-code version per kernel: numba compiles a version for each combination of
-argument types it is called with, and ``None`` is a type of its own, so an optional array
-passed as ``None`` in some runs and as an array in others doubled the kernels a run and the
-test suite compile (measured on the suite: 83 versions of 51 kernels, 3-15 s each, about
-250 s of its 650 s with an empty kernel cache). So no kernel takes ``None``: an absent
-period, volume or optional per-particle array is an empty array (:func:`as_period`,
-:func:`as_volume`, :func:`absent`; tested with :func:`given`). The test this adds is one
-per pair, on the array's length, always answered the same way in a run; results are
+argument types it is called with, and ``None`` and an omitted argument are types of their
+own. So compiled kernels (``nb.njit``) have no default arguments (defaults had given
+corrected_gradient 6 versions, 5 s each), and no kernel takes ``None``: an absent period,
+volume or optional per-particle array is an empty array (:func:`as_period`,
+:func:`as_volume`, :func:`absent`; tested with :func:`given`). Before, an optional array
+passed as ``None`` in some runs and as an array in others gave the test suite 83 versions
+of 51 kernels, about 250 s of its 650 s with an empty kernel cache. The test this adds is
+one per pair, on the array's length, always answered the same way in a run; results are
 bit-identical to the ``None`` versions (validation/house_hashes.py). An all-zero period
 passed as (3,) would work too, but wraps each component through a branch: measured, the
-pair kernels were 10-20 % slower that way.
-
-Compiled kernels (``nb.njit``) have no default arguments: numba compiles one machine-code
-version per combination of argument types, and an argument left out (``omitted``) is a
-different type from the same argument passed as ``None``, so defaults doubled the versions a
-run and the test suite compile (measured: 6 of corrected_gradient, 5 s each). Callers pass
-every argument; the Python wrappers (:func:`gradient`, :func:`gradient_from`) keep defaults.
+pair stages were 6-20 % slower that way (docs/numerics.md). Callers pass every argument;
+the Python wrappers (:func:`gradient`, :func:`gradient_from`, and those of the physics
+modules) keep defaults and normalise ``None``.
 
 Threads: a kernel loops (``prange``) over the indices of its ``rows``, not over all N
 particles with a skip. prange splits its range statically into equal parts, and particles are
@@ -117,9 +114,7 @@ def is_periodic(period) -> bool:
 def as_volume(volume) -> np.ndarray:
     """Python-side normalisation of a ``volume`` argument: a contiguous float64 array, empty
     for ``None`` (omega = 1 for every particle)."""
-    if volume is None:
-        return np.empty(0)
-    return np.ascontiguousarray(volume, dtype=np.float64)
+    return absent(volume)
 
 
 def absent(array, width: int = 0, dtype=np.float64) -> np.ndarray:
@@ -156,7 +151,7 @@ def wrap_positions(position, lo, length, rows):
     (the step passes the moving particles: walls are never moved)."""
     n = position.shape[0]
     for i in nb.prange(n):
-        if rows.shape[0] > 0 and not rows[i]:
+        if given(rows) and not rows[i]:
             continue
         for k in range(3):
             if length[k] > 0.0:

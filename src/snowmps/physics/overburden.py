@@ -35,7 +35,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from ..operators import absent, as_period, displacement, weight
+from ..operators import absent, as_period, displacement, given, weight
 
 SWEEPS = 8  # layers whose depth is followed (deeper, the solved pressure is lithostatic)
 ABOVE_MIN, ABOVE_MAX, LATERAL = 0.5, 1.8, 1.2  # the next layer up, in l0
@@ -62,7 +62,7 @@ def _bed_sums(position, indptr, indices, moving, re, period, wall_g):
                 sx -= w * dx / r2
                 sy -= w * dy / r2
                 sz -= w * dz / r2
-        if wall_g.shape[0] == n:
+        if given(wall_g):
             sx -= wall_g[i, 0]
             sy -= wall_g[i, 1]
             sz -= wall_g[i, 2]
