@@ -28,41 +28,12 @@ def _rows(path):
     return [ln.rsplit(",", 1)[0] for ln in lines]
 
 
-def _kill_when_checkpointed(cmd, out, sig):
-    p = subprocess.Popen([sys.executable] + cmd, env=_env())
-    ckpt = out / "checkpoints"
-    t0 = time.time()
-    while time.time() - t0 < 120:
-        if ckpt.is_dir() and len(list(ckpt.glob("checkpoint_*.pkl"))) >= 2:
-            break
-        if p.poll() is not None:
-            break
-        time.sleep(0.05)
-    p.send_signal(sig)
-    return p.wait(timeout=120)
-
-
 @pytest.fixture(scope="module")
 def uninterrupted(tmp_path_factory):
     """The run without interruption, which every interrupted one must repeat bit for bit."""
     a = tmp_path_factory.mktemp("checkpoint") / "a"
     subprocess.run([sys.executable] + RUN + [str(a)], check=True, env=_env())
     return a
-
-
-def test_sigkill_and_resume_is_bitwise(tmp_path, uninterrupted):
-    a, b = uninterrupted, tmp_path / "b"
-    rc = _kill_when_checkpointed(RUN + [str(b)], b, signal.SIGKILL)
-    assert rc == -signal.SIGKILL
-    assert not (b / "final_state.npz").exists()
-    subprocess.run([sys.executable, "-m", "snowmps.cli", "resume", str(b), "--quiet"],
-                   check=True, env=_env())
-    fa, fb = np.load(a / "final_state.npz"), np.load(b / "final_state.npz")
-    for k in fa.files:
-        assert np.array_equal(fa[k], fb[k]), k
-    assert _rows(a / "timeseries.csv") == _rows(b / "timeseries.csv")
-    pvd_a = (a / "particles.pvd").read_text()
-    assert pvd_a == (b / "particles.pvd").read_text()
 
 
 def test_ctrl_c_writes_a_checkpoint_and_says_how_to_resume(tmp_path):
@@ -85,18 +56,20 @@ def test_ctrl_c_writes_a_checkpoint_and_says_how_to_resume(tmp_path):
 def test_sigkill_at_random_moments_and_resume_is_bitwise(tmp_path, uninterrupted):
     """Two SIGKILLs at seeded random points of the run (before or after a checkpoint), each
     followed by a resume (or a fresh start when no checkpoint was written yet): the end is the
-    uninterrupted run. The points are snapshot counts, not wall times, so that a busy machine
-    cannot let the run finish first."""
+    uninterrupted run, its final state, timeseries rows and snapshot index. The points are
+    snapshot counts, not wall times, so that a busy machine cannot let the run finish first.
+    At least one kill and at least one resume from a checkpoint must have happened."""
     import random
 
     rng = random.Random(7)
     a, b = uninterrupted, tmp_path / "b"
     n_snap = len(list(a.glob("particles_*.vtu")))
     cmd = RUN + [str(b)]
-    kills = 0
+    kills = resumes = 0
     for _ in range(2):
         target = rng.randint(2, n_snap - 3)
         p = subprocess.Popen([sys.executable] + cmd, env=_env())
+        resumes += cmd[2] == "resume"
         t0 = time.time()
         while (p.poll() is None and time.time() - t0 < 300
                and len(list(b.glob("particles_*.vtu"))) < target):
@@ -105,13 +78,15 @@ def test_sigkill_at_random_moments_and_resume_is_bitwise(tmp_path, uninterrupted
         if p.poll() is None:
             p.send_signal(signal.SIGKILL)
             kills += 1
-        p.wait(timeout=120)
+        assert p.wait(timeout=120) in (0, -signal.SIGKILL)
         if list((b / "checkpoints").glob("checkpoint_*.pkl")):
             cmd = ["-m", "snowmps.cli", "resume", str(b), "--quiet"]
     if not (b / "final_state.npz").exists():
+        resumes += cmd[2] == "resume"
         subprocess.run([sys.executable] + cmd, check=True, env=_env())
-    assert kills >= 1
+    assert kills >= 1 and resumes >= 1
     fa, fb = np.load(a / "final_state.npz"), np.load(b / "final_state.npz")
     for k in fa.files:
         assert np.array_equal(fa[k], fb[k]), k
     assert _rows(a / "timeseries.csv") == _rows(b / "timeseries.csv")
+    assert (a / "particles.pvd").read_text() == (b / "particles.pvd").read_text()

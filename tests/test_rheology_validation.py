@@ -15,18 +15,23 @@ from snowmps.validate import bingham_poiseuille, coulomb_slope
 def test_coulomb_slope_coarse(tmp_path):
     # the four cases of the validation at half its resolution (5 layers instead of 10; the
     # standard itself, `snowmps validate coulomb-slope`, passes with 0.08 % and 0.04 % of the
-    # flowing speed at rest and 5.1 % and 5.9 % velocity errors, docs/validation.md). Measured
-    # here: at rest 1.50 % (c = 0 below phi) and 0.05 % (c > 0, h < h_c) of the flowing
-    # speed; surface velocity errors 16.9 % (c = 0) and 3.4 % (c > 0).
-    r = coulomb_slope.run(2, tmp_path, spacing=0.01, progress=False)
-    e = r.errors
-    assert e["c0_below_phi_max_layer_speed_over_reference"] < 0.02
+    # flowing speed at rest and 5.1 % and 5.9 % velocity errors, docs/validation.md). The two
+    # flowing cases run the standard 1 s (at 0.6 s they are not yet steady: 2.2 % and 14.4 %);
+    # the two resting ones 0.5 s, where a layer that slips would already move at a good part
+    # of the reference speed. Measured: at rest 2.86 % (c = 0 below phi; 1.50 % at 1 s, 4.6 %
+    # at 0.3 s: it is still settling) and 0.05 % (c > 0, h < h_c) of the flowing speed;
+    # surface velocity errors 16.9 % (c = 0) and 3.4 % (c > 0).
+    e = coulomb_slope.run(2, tmp_path / "rest", spacing=0.01, end_time=0.5, progress=False,
+                          cases=["c0-below-phi", "c-thinner-than-hc"]).errors
+    assert e["c0_below_phi_max_layer_speed_over_reference"] < 0.04
     assert e["c_thinner_than_hc_max_layer_speed_over_reference"] < 0.002
+    e = coulomb_slope.run(2, tmp_path / "flow", spacing=0.01, progress=False,
+                          cases=["c0-above-phi", "c-thicker-than-hc"]).errors
     assert e["c0_above_phi_surface_velocity_rel_error"] < 0.20
     assert e["c_thicker_than_hc_surface_velocity_rel_error"] < 0.06
     # the Bingham branch applies: shear rates below the switching shear rate
     assert e["c0_above_phi_max_shear_rate_1_s"] < Rheology().switching_shear_rate
-    assert (tmp_path / "coulomb-slope.png").stat().st_size > 10_000
+    assert (tmp_path / "flow" / "coulomb-slope.png").stat().st_size > 10_000
 
 
 def test_bingham_poiseuille_standard_resolution(tmp_path):

@@ -51,12 +51,13 @@ def test_the_pressure_datum_of_each_gradient_and_surface_condition(tmp_path):
 
 
 def test_hydrostatic_3d_coarse(tmp_path):
-    # 10 layers of water, 0.5 s, the water scheme. Measured (2026-12-21): floor pressure
-    # 13.5 % low, profile 5.1 % RMS, oscillation amplitude 2.7 %, rise 0.013 l0, no leak. The
-    # floor error falls steeply with resolution (8.7 % at 12.5 layers, 0.60 % at the
-    # standard 20; in 2D 6.7, 2.0 and 0.48 % at 10, 20 and 50 layers), so the 2 % criterion
-    # is not met at this size; the bounds guard against regressions.
-    r = hydrostatic.run(3, tmp_path, spacing=0.05, end_time=0.5, progress=False)
+    # 10 layers of water, 0.3 s, the water scheme. Measured (2026-12-22): floor pressure
+    # 12.4 % low, profile 4.5 % RMS, oscillation amplitude 3.0 %, rise 0.013 l0, no leak (at
+    # 0.5 s: 13.5 %, 5.1 %, 2.7 %, 0.013 l0). The floor error falls steeply with resolution
+    # (8.7 % at 12.5 layers, 0.60 % at the standard 20; in 2D 6.7, 2.0 and 0.48 % at 10, 20
+    # and 50 layers), so the 2 % criterion is not met at this size; the bounds guard against
+    # regressions.
+    r = hydrostatic.run(3, tmp_path, spacing=0.05, end_time=0.3, progress=False)
     e = r.errors
     assert e["leaked_particles"] == 0
     assert e["floor_pressure_rel_error"] < 0.16
@@ -66,16 +67,17 @@ def test_hydrostatic_3d_coarse(tmp_path):
 
 
 def test_dam_break_3d_coarse(tmp_path):
-    # a/l0 = 5 (250 fluid, 5,138 particles) at Courant 0.025, to past the far wall. Measured
-    # (2026-12-21): max front error 36.7 % (mean of the sections; 26.9 % at a/8, 9.50 % at
-    # a/20, 9.17 % at the standard a/30), count conserved. It must fail: the front is off,
-    # and the 3D criterion asks for at least 50,000 particles.
-    r = dam_break.run(3, tmp_path, spacing=0.04, progress=False)
+    # a/l0 = 5 (250 fluid, 5,138 particles) at Courant 0.1, to past the far wall. Measured
+    # (2026-12-22): max front error 24.8 % (mean of the sections; leading particle 23.4 %;
+    # 28.6 % at Courant 0.05, 36.7 % at 0.025; 26.9 % at a/8, 9.50 % at a/20, 9.17 % at the
+    # standard a/30 and 0.025), count conserved. It must fail: the front is off, and the
+    # issue's 3D criterion asks for at least 50,000 particles.
+    r = dam_break.run(3, tmp_path, spacing=0.04, progress=False, courant=0.1)
     e = r.errors
     assert e["fluid_particles_final"] == e["fluid_particles"] == 250
     assert e["compared_points"] == 4
-    assert e["max_front_rel_error"] < 0.42
-    assert e["leading_particle_max_rel_error"] < 0.42
+    assert e["max_front_rel_error"] < 0.32
+    assert e["leading_particle_max_rel_error"] < 0.32
     assert e["particles"] == 5138 and r.criteria["particles"] == ">= 50000"
     assert not r.passed
     front = np.loadtxt(tmp_path / "front.csv", delimiter=",", skiprows=1)
