@@ -119,121 +119,131 @@ def wall_sums(position, rows, kinds, params, plane_ptr, planes, grid_ptr, grid_s
     one obstacle); -2 keeps all."""
     n = position.shape[0]
     out = np.zeros((n, WIDTH))
-    nb_bodies = kinds.shape[0]
     rows_on = np.flatnonzero(rows)
     floor = 1e-3 * spacing
     for slot in nb.prange(rows_on.shape[0]):
-        i = rows_on[slot]
-        x, y, z = position[i, 0], position[i, 1], position[i, 2]
-        near = np.empty(MAX_BODIES, np.int64)
-        phis = np.empty(MAX_BODIES)
-        normals = np.empty((MAX_BODIES, 3))
-        m = 0
-        gap = np.inf
-        gnx = gny = 0.0
-        gnz = 1.0
-        for b in range(nb_bodies):
-            phi, nx, ny, nz = body_distance(b, x, y, z, kinds, params, plane_ptr, planes,
-                                            grid_ptr, grid_shape, grid_data)
-            if phi < gap:
-                gap, gnx, gny, gnz = phi, nx, ny, nz
-            if phi < reach and m < MAX_BODIES:
-                near[m] = b
-                phis[m] = phi
-                normals[m, 0], normals[m, 1], normals[m, 2] = nx, ny, nz
-                m += 1
-        out[i, 19] = gap
-        out[i, 20], out[i, 21], out[i, 22] = gnx, gny, gnz
-        if m == 0:
-            continue
-        # the bed: the nearest surface in reach that faces up (within 60 deg of -g); the
-        # pressure is hydrostatic along its normal. None: the vertical
-        g2 = gravity[0] * gravity[0] + gravity[1] * gravity[1] + gravity[2] * gravity[2]
-        gbx, gby, gbz = gravity[0], gravity[1], gravity[2]
-        bed = -1
-        for q in range(m):
-            up = -(normals[q, 0] * gravity[0] + normals[q, 1] * gravity[1]
-                   + normals[q, 2] * gravity[2])
-            if up * up >= 0.25 * g2 and up > 0.0 and (bed < 0 or phis[q] < phis[bed]):
-                bed = q
-        if bed >= 0:
-            bx, by, bz = normals[bed, 0], normals[bed, 1], normals[bed, 2]
-            c = gravity[0] * bx + gravity[1] * by + gravity[2] * bz
-            gbx, gby, gbz = c * bx, c * by, c * bz
-        acc = np.zeros(WIDTH)
-        for q in range(m):
-            b = near[q]
-            nx, ny, nz = normals[q, 0], normals[q, 1], normals[q, 2]
-            d_i = max(phis[q], floor)  # the particle's gap to this surface
-            e1x, e1y, e1z, e2x, e2y, e2z = _tangents(nx, ny, nz, dim)
-            gn = rho * (gravity[0] * nx + gravity[1] * ny + gravity[2] * nz)
-            # along the surface: rho times the tangential part of the bed-normal gravity
-            cn = gbx * nx + gby * ny + gbz * nz
-            tx = rho * (gbx - cn * nx)
-            ty = rho * (gby - cn * ny)
-            tz = rho * (gbz - cn * nz)
-            for o in range(offsets.shape[0]):
-                a, bb, c = offsets[o, 0], offsets[o, 1], offsets[o, 2]
-                depth = d_i + (c + 0.5) * spacing
-                rx = (a * e1x + bb * e2x) * spacing - depth * nx
-                ry = (a * e1y + bb * e2y) * spacing - depth * ny
-                rz = (a * e1z + bb * e2z) * spacing - depth * nz
-                r2 = rx * rx + ry * ry + rz * rz
-                if r2 >= reach * reach or r2 == 0.0:
-                    continue
-                px, py, pz = x + rx, y + ry, z + rz
-                # the claim: the body whose surface is nearest among those containing the
-                # point, else the nearest body
-                own = -1
-                own_phi = 0.0
-                inside = False
-                for qq in range(m):
-                    phi_c = body_distance(near[qq], px, py, pz, kinds, params, plane_ptr,
-                                          planes, grid_ptr, grid_shape, grid_data)[0]
-                    if phi_c <= 0.0:
-                        if not inside or phi_c > own_phi:
-                            own, own_phi, inside = qq, phi_c, True
-                    elif not inside and (own < 0 or phi_c < own_phi):
-                        own, own_phi = qq, phi_c
-                if own != q:
-                    continue
-                omega = min(max(0.5 - own_phi / spacing, 0.0), 1.0)
-                if omega == 0.0:
-                    continue
-                if tag_filter >= -1 and tags[b] != tag_filter:
-                    continue
-                r = np.sqrt(r2)
-                wn = weight(r, re_n) * omega
-                wl = weight(r, re_l) * omega
-                ws = weight(r, re_s) * omega
-                beta = 1.0
-                if own_phi < 0.0 and beta_max > 1.0:
-                    beta = min(beta_max, 1.0 - own_phi / d_i)
-                dp = gn * (nx * rx + ny * ry + nz * rz) + tx * rx + ty * ry + tz * rz
-                acc[0] += wn
-                # the count of Eq. 19's guard: a wall above the particle does not stand in for
-                # the snow that a free surface lacks
-                if r < re_n and rx * gravity[0] + ry * gravity[1] + rz * gravity[2] >= 0.0:
-                    acc[1] += omega
-                f = wn / r2
-                acc[2] += f * rx
-                acc[3] += f * ry
-                acc[4] += f * rz
-                acc[5] += f * rx * rx
-                acc[6] += f * rx * ry
-                acc[7] += f * rx * rz
-                acc[8] += f * ry * ry
-                acc[9] += f * ry * rz
-                acc[10] += f * rz * rz
-                acc[11] += f * dp * rx
-                acc[12] += f * dp * ry
-                acc[13] += f * dp * rz
-                acc[14] += wl * dp
-                acc[15] += wl * beta
-                fs = ws * beta / r2
-                acc[16] += fs * rx
-                acc[17] += fs * ry
-                acc[18] += fs * rz
-        for k in range(19):
-            out[i, k] = acc[k]
+        _wall_row(rows_on[slot], out, position, kinds, params, plane_ptr, planes, grid_ptr,
+                  grid_shape, grid_data, tags, offsets, spacing, dim, re_n, re_l, re_s, reach,
+                  rho, gravity, beta_max, tag_filter, floor)
     return out
+
+
+@nb.njit(cache=True)
+def _wall_row(i, out, position, kinds, params, plane_ptr, planes, grid_ptr, grid_shape,
+              grid_data, tags, offsets, spacing, dim, re_n, re_l, re_s, reach, rho, gravity,
+              beta_max, tag_filter, floor):
+    """Row i of :func:`wall_sums`: the threads' loop body as a plain function, which numba
+    compiles once instead of twice (docs/performance.md, "Compile time")."""
+    nb_bodies = kinds.shape[0]
+    x, y, z = position[i, 0], position[i, 1], position[i, 2]
+    near = np.empty(MAX_BODIES, np.int64)
+    phis = np.empty(MAX_BODIES)
+    normals = np.empty((MAX_BODIES, 3))
+    m = 0
+    gap = np.inf
+    gnx = gny = 0.0
+    gnz = 1.0
+    for b in range(nb_bodies):
+        phi, nx, ny, nz = body_distance(b, x, y, z, kinds, params, plane_ptr, planes,
+                                        grid_ptr, grid_shape, grid_data)
+        if phi < gap:
+            gap, gnx, gny, gnz = phi, nx, ny, nz
+        if phi < reach and m < MAX_BODIES:
+            near[m] = b
+            phis[m] = phi
+            normals[m, 0], normals[m, 1], normals[m, 2] = nx, ny, nz
+            m += 1
+    out[i, 19] = gap
+    out[i, 20], out[i, 21], out[i, 22] = gnx, gny, gnz
+    if m == 0:
+        return
+    # the bed: the nearest surface in reach that faces up (within 60 deg of -g); the
+    # pressure is hydrostatic along its normal. None: the vertical
+    g2 = gravity[0] * gravity[0] + gravity[1] * gravity[1] + gravity[2] * gravity[2]
+    gbx, gby, gbz = gravity[0], gravity[1], gravity[2]
+    bed = -1
+    for q in range(m):
+        up = -(normals[q, 0] * gravity[0] + normals[q, 1] * gravity[1]
+               + normals[q, 2] * gravity[2])
+        if up * up >= 0.25 * g2 and up > 0.0 and (bed < 0 or phis[q] < phis[bed]):
+            bed = q
+    if bed >= 0:
+        bx, by, bz = normals[bed, 0], normals[bed, 1], normals[bed, 2]
+        c = gravity[0] * bx + gravity[1] * by + gravity[2] * bz
+        gbx, gby, gbz = c * bx, c * by, c * bz
+    acc = np.zeros(WIDTH)
+    for q in range(m):
+        b = near[q]
+        nx, ny, nz = normals[q, 0], normals[q, 1], normals[q, 2]
+        d_i = max(phis[q], floor)  # the particle's gap to this surface
+        e1x, e1y, e1z, e2x, e2y, e2z = _tangents(nx, ny, nz, dim)
+        gn = rho * (gravity[0] * nx + gravity[1] * ny + gravity[2] * nz)
+        # along the surface: rho times the tangential part of the bed-normal gravity
+        cn = gbx * nx + gby * ny + gbz * nz
+        tx = rho * (gbx - cn * nx)
+        ty = rho * (gby - cn * ny)
+        tz = rho * (gbz - cn * nz)
+        for o in range(offsets.shape[0]):
+            a, bb, c = offsets[o, 0], offsets[o, 1], offsets[o, 2]
+            depth = d_i + (c + 0.5) * spacing
+            rx = (a * e1x + bb * e2x) * spacing - depth * nx
+            ry = (a * e1y + bb * e2y) * spacing - depth * ny
+            rz = (a * e1z + bb * e2z) * spacing - depth * nz
+            r2 = rx * rx + ry * ry + rz * rz
+            if r2 >= reach * reach or r2 == 0.0:
+                continue
+            px, py, pz = x + rx, y + ry, z + rz
+            # the claim: the body whose surface is nearest among those containing the
+            # point, else the nearest body
+            own = -1
+            own_phi = 0.0
+            inside = False
+            for qq in range(m):
+                phi_c = body_distance(near[qq], px, py, pz, kinds, params, plane_ptr,
+                                      planes, grid_ptr, grid_shape, grid_data)[0]
+                if phi_c <= 0.0:
+                    if not inside or phi_c > own_phi:
+                        own, own_phi, inside = qq, phi_c, True
+                elif not inside and (own < 0 or phi_c < own_phi):
+                    own, own_phi = qq, phi_c
+            if own != q:
+                continue
+            omega = min(max(0.5 - own_phi / spacing, 0.0), 1.0)
+            if omega == 0.0:
+                continue
+            if tag_filter >= -1 and tags[b] != tag_filter:
+                continue
+            r = np.sqrt(r2)
+            wn = weight(r, re_n) * omega
+            wl = weight(r, re_l) * omega
+            ws = weight(r, re_s) * omega
+            beta = 1.0
+            if own_phi < 0.0 and beta_max > 1.0:
+                beta = min(beta_max, 1.0 - own_phi / d_i)
+            dp = gn * (nx * rx + ny * ry + nz * rz) + tx * rx + ty * ry + tz * rz
+            acc[0] += wn
+            # the count of Eq. 19's guard: a wall above the particle does not stand in for
+            # the snow that a free surface lacks
+            if r < re_n and rx * gravity[0] + ry * gravity[1] + rz * gravity[2] >= 0.0:
+                acc[1] += omega
+            f = wn / r2
+            acc[2] += f * rx
+            acc[3] += f * ry
+            acc[4] += f * rz
+            acc[5] += f * rx * rx
+            acc[6] += f * rx * ry
+            acc[7] += f * rx * rz
+            acc[8] += f * ry * ry
+            acc[9] += f * ry * rz
+            acc[10] += f * rz * rz
+            acc[11] += f * dp * rx
+            acc[12] += f * dp * ry
+            acc[13] += f * dp * rz
+            acc[14] += wl * dp
+            acc[15] += wl * beta
+            fs = ws * beta / r2
+            acc[16] += fs * rx
+            acc[17] += fs * ry
+            acc[18] += fs * rz
+    for k in range(19):
+        out[i, k] = acc[k]
