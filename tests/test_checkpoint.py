@@ -66,10 +66,11 @@ def test_sigkill_at_random_moments_and_resume_is_bitwise(tmp_path, uninterrupted
     n_snap = len(list(a.glob("particles_*.vtu")))
     cmd = RUN + [str(b)]
     kills = resumes = 0
+    resuming = False  # cmd resumes from a checkpoint
     for _ in range(2):
         target = rng.randint(2, n_snap - 3)
         p = subprocess.Popen([sys.executable] + cmd, env=_env())
-        resumes += cmd[2] == "resume"
+        resumes += resuming
         t0 = time.time()
         while (p.poll() is None and time.time() - t0 < 300
                and len(list(b.glob("particles_*.vtu"))) < target):
@@ -81,8 +82,9 @@ def test_sigkill_at_random_moments_and_resume_is_bitwise(tmp_path, uninterrupted
         assert p.wait(timeout=120) in (0, -signal.SIGKILL)
         if list((b / "checkpoints").glob("checkpoint_*.pkl")):
             cmd = ["-m", "snowmps.cli", "resume", str(b), "--quiet"]
+            resuming = True
     if not (b / "final_state.npz").exists():
-        resumes += cmd[2] == "resume"
+        resumes += resuming
         subprocess.run([sys.executable] + cmd, check=True, env=_env())
     assert kills >= 1 and resumes >= 1
     fa, fb = np.load(a / "final_state.npz"), np.load(b / "final_state.npz")

@@ -7,7 +7,6 @@ import pytest
 
 from snowmps.cases.tanks import hydrostatic
 from snowmps.simulation import Simulation
-from snowmps.state import Kind
 from snowmps.walls import geometry as g
 from snowmps.walls.stamps import COLUMNS, stamp_offsets, wall_sums
 from snowmps.walls.surface import MIN_GAP, keep_out
@@ -20,7 +19,7 @@ def _sums(geometry, points, dim):
     p = np.asarray(points, float)
     return wall_sums(p, np.ones(len(p), bool), *geometry.arrays(),
                      stamp_offsets(3.1 * L0, L0, dim), L0, dim, 2.1 * L0, 3.1 * L0, 2.1 * L0,
-                     3.1 * L0, RHO, GRAV, np.zeros(len(p)), 6.0, -2)
+                     3.1 * L0, RHO, GRAV, 6.0, -2)
 
 
 def _lattice_walls(dim, inside):

@@ -110,11 +110,12 @@ def _tangents(nx, ny, nz, dim):
 @nb.njit(parallel=True, cache=True)
 def wall_sums(position, rows, kinds, params, plane_ptr, planes, grid_ptr, grid_shape,
               grid_data, tags, offsets, spacing, dim, re_n, re_l, re_s, reach, rho,
-              gravity, pressure, beta_max, tag_filter):
+              gravity, beta_max, tag_filter):
     """The sums of the module docstring for the particles in ``rows`` ((n, WIDTH); 0 and
     gap = inf for particles out of every body's reach). The wall's pressure is continued
     hydrostatically: rho g.n across the surface and rho times the tangential part of the
-    bed-normal gravity along it, never below 0 with ``pressure`` as p_i (module docstring).
+    bed-normal gravity along it; the sums hold p_k - p_i (the ``hg`` and ``hl`` columns), so
+    p_i itself is added where they are used (module docstring).
     ``tag_filter`` >= -1 keeps only the points claimed by bodies of that tag (the forces on
     one obstacle); -2 keeps all."""
     n = position.shape[0]

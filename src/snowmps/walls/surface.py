@@ -71,23 +71,23 @@ class SurfaceWalls(WallModel):
         return state
 
     # -- the sums
-    def sums(self, position, rows, pressure, tag: int = -2) -> np.ndarray:
-        """(n, WIDTH) wall sums at ``position`` for ``rows`` (walls/stamps.py), the wall's
-        pressure continued from the particles' ``pressure``."""
+    def sums(self, position, rows, tag: int = -2) -> np.ndarray:
+        """(n, WIDTH) wall sums at ``position`` for ``rows`` (walls/stamps.py); their pressure
+        columns hold the wall's pressure less the particle's own."""
         m = self.model
         return wall_sums(position, rows, *self.arrays, self.offsets, m.spacing, m.dim,
                          m.re_density, m.re_laplacian, m.re_shear_rate, self.reach,
-                         m.material.density, m.gravity_vector, pressure,
+                         m.material.density, m.gravity_vector,
                          m.viscous.wall_mirror_beta_max, tag)
 
     def begin(self, ctx) -> None:
         """At r^m: the no-slip terms of the moving particles (gap, beta-weighted sums)."""
-        ctx.wall_now = self.sums(ctx.state.position, ctx.moving, ctx.state.pressure)
+        ctx.wall_now = self.sums(ctx.state.position, ctx.moving)
         ctx.gap = np.ascontiguousarray(ctx.wall_now[:, COLUMNS["gap"]])
 
     def at_star(self, ctx) -> None:
         """At r*: the pressure terms of the pressure-carrying particles."""
-        ctx.wall_star = self.sums(ctx.r_star, ctx.has_pressure, ctx.state.pressure)
+        ctx.wall_star = self.sums(ctx.r_star, ctx.has_pressure)
 
     def keep_out(self, ctx, before, after, velocity) -> None:
         """In place: moving particles that came closer than MIN_GAP l0 to a surface (or
@@ -129,7 +129,7 @@ class SurfaceWalls(WallModel):
         force = np.zeros((n_obstacles, 3))
         peak = np.zeros(n_obstacles)
         for t in range(n_obstacles):
-            s = self.sums(state.position, moving, pressure, tag=t)
+            s = self.sums(state.position, moving, tag=t)
             g, hg = s[:, COLUMNS["g"]], s[:, COLUMNS["hg"]]
             force[t] = c * (2.0 * pressure[:, None] * g + hg).sum(axis=0)
             touching = np.abs(g).sum(axis=1) > 0
@@ -141,7 +141,7 @@ class SurfaceWalls(WallModel):
         ``contact`` below the particle (its nearest virtual point, l0/2 under the surface,
         within the support cone around ``down``), and the wall's part of the bed direction
         sum w r / r^2."""
-        s = self.sums(position, moving, np.zeros(len(position)))
+        s = self.sums(position, moving)
         gap = s[:, COLUMNS["gap"]]
         n = s[:, COLUMNS["normal"]]
         supported = (gap + 0.5 * self.model.spacing < contact) & (-(n @ down) > cos_cone)
