@@ -104,6 +104,87 @@ def jacobi_cg(a_ptr, a_idx, a_val, b, x0, rtol, maxiter):
     return x, it, rnorm / bnorm
 
 
+@nb.njit(parallel=True, cache=True)
+def _matvec_columns(ptr, idx, val, x, out):
+    """out[j] = A x[j] for the k <= 3 rows of x (k, m) in one pass over A: each row's sum runs
+    in its stored order, so every column has the bits of csr_matvec."""
+    k = x.shape[0]
+    for r in nb.prange(ptr.shape[0] - 1):
+        s0 = s1 = s2 = 0.0
+        for q in range(nb.uint64(ptr[r]), nb.uint64(ptr[r + 1])):
+            v = val[q]
+            c = nb.uint64(idx[q])
+            s0 += v * x[0, c]
+            if k > 1:
+                s1 += v * x[1, c]
+            if k > 2:
+                s2 += v * x[2, c]
+        out[0, r] = s0
+        if k > 1:
+            out[1, r] = s1
+        if k > 2:
+            out[2, r] = s2
+
+
+@nb.njit(cache=True)
+def jacobi_cg_columns(a_ptr, a_idx, a_val, b, x0, rtol, maxiter):
+    """jacobi_cg on up to three right-hand sides b (k, m) with one matrix (the velocity
+    components of the viscous step): each iteration passes over A once for every column still
+    iterating, which is what the solve's time is spent on. Each column does jacobi_cg's own
+    arithmetic in its order and stops at its own iteration, so it gets jacobi_cg's bits.
+    Returns (x (k, m), iterations (k,), relative residuals (k,))."""
+    k, m = b.shape
+    x = x0.copy()
+    inv_d = 1.0 / _diagonal(a_ptr, a_idx, a_val)
+    r = np.empty((k, m))
+    z = np.empty((k, m))
+    p = np.empty((k, m))
+    q = np.empty((k, m))
+    bnorm = np.zeros(k)
+    rz = np.zeros(k)
+    rnorm = np.zeros(k)
+    iterations = np.zeros(k, dtype=np.int64)
+    active = np.zeros(k, dtype=np.bool_)
+    _matvec_columns(a_ptr, a_idx, a_val, x, q)
+    for j in range(k):
+        bnorm[j] = np.sqrt(_dot(b[j], b[j]))
+        if bnorm[j] == 0.0:
+            x[j] = 0.0
+            continue
+        r[j] = b[j] - q[j]
+        z[j] = r[j] * inv_d
+        p[j] = z[j]
+        rz[j] = _dot(r[j], z[j])
+        rnorm[j] = np.sqrt(_dot(r[j], r[j]))
+        active[j] = rnorm[j] > rtol * bnorm[j] and maxiter > 0
+    while active.any():
+        _matvec_columns(a_ptr, a_idx, a_val, p, q)
+        for j in range(k):
+            if not active[j]:
+                continue
+            alpha = rz[j] / _dot(p[j], q[j])
+            rr = 0.0
+            rz_new = 0.0
+            for i in range(m):
+                x[j, i] += alpha * p[j, i]
+                r[j, i] -= alpha * q[j, i]
+                z[j, i] = r[j, i] * inv_d[i]
+                rr += r[j, i] * r[j, i]
+                rz_new += r[j, i] * z[j, i]
+            beta = rz_new / rz[j]
+            rz[j] = rz_new
+            for i in range(m):
+                p[j, i] = z[j, i] + beta * p[j, i]
+            rnorm[j] = np.sqrt(rr)
+            iterations[j] += 1
+            active[j] = rnorm[j] > rtol * bnorm[j] and iterations[j] < maxiter
+    residual = np.zeros(k)
+    for j in range(k):
+        if bnorm[j] > 0.0:
+            residual[j] = rnorm[j] / bnorm[j]
+    return x, iterations, residual
+
+
 def _deterministic_hierarchy(a):
     """pyamg smoothed-aggregation hierarchy that is the same in every run.
 
@@ -174,6 +255,32 @@ class PressureSolver:
                                    np.ascontiguousarray(x0), self.rtol, self.maxiter)
             return x, SolveInfo(it, res, res <= self.rtol, 0.0, time.perf_counter() - t0, False)
         return self._solve_amg(a, b, x0, preconditioner_matrix)
+
+    def solve_columns(self, a, b, x0) -> tuple[np.ndarray, SolveInfo]:
+        """Solve A x_j = b_j for the up to three columns of b (m, k) from x0 (m, k): with
+        jacobi-cg all at once (jacobi_cg_columns: the same bits as one column at a time, in
+        about the time of one); otherwise column after column. The SolveInfo sums the
+        iterations and seconds over the columns and keeps the largest residual."""
+        if self.method != "jacobi-cg":
+            total = SolveInfo(0, 0.0, True, 0.0, 0.0, False)
+            x = np.empty_like(b, dtype=np.float64)
+            for j in range(b.shape[1]):
+                x[:, j], info = self.solve(a, b[:, j], x0[:, j])
+                total = SolveInfo(total.iterations + info.iterations,
+                                  max(total.residual, info.residual),
+                                  total.converged and info.converged,
+                                  total.setup_seconds + info.setup_seconds,
+                                  total.solve_seconds + info.solve_seconds,
+                                  total.rebuilt or info.rebuilt)
+            return x, total
+        t0 = time.perf_counter()
+        x, its, res = jacobi_cg_columns(a.indptr, a.indices, a.data,
+                                        np.ascontiguousarray(b.T, dtype=np.float64),
+                                        np.ascontiguousarray(x0.T, dtype=np.float64),
+                                        self.rtol, self.maxiter)
+        worst = float(res.max(initial=0.0))
+        return x.T, SolveInfo(int(its.sum()), worst, worst <= self.rtol, 0.0,
+                              time.perf_counter() - t0, False)
 
     def _solve_amg(self, a, b, x0, preconditioner_matrix=None):
         setup = 0.0

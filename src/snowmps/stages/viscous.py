@@ -27,7 +27,6 @@ from ..physics.overburden import coulomb_normal_stress
 from ..physics.stress import gradient_matrices, near_free_surface, stress_operator, \
     velocity_gradient
 from ..physics.viscosity import assemble_viscous, explicit_limit, predict_velocity
-from ..solvers.linear import SolveInfo
 from ..walls.stamps import wall_part
 from .motion import advance
 
@@ -113,8 +112,8 @@ def use_implicit(model, dt: float, eta: np.ndarray, moving: np.ndarray) -> bool:
 def implicit_viscous_velocity(state, model, work, nb, moving, eta, gap, dt, volume=None,
                               wall=None, friction=None, slip_cut=None):
     """Backward-Euler viscous step on the projected velocity (no body force: gravity went in
-    before the projection): one SPD system, solved for each velocity component with the
-    current velocity as the first guess. Returns (u, SolveInfo summed over components).
+    before the projection): one SPD system, solved for the velocity components at once
+    (PressureSolver.solve_columns) with the current velocity as the first guess. Returns (u, SolveInfo summed over components).
     ``wall``: the surface walls' sums (walls/stamps.py), None for particle walls;
     ``friction``: the Coulomb bed's drag rate k per particle (1/s; physics/bed.py), dt k on
     the diagonal; ``slip_cut``: the rows whose stencil a free-slip wall cuts (yield_operator)."""
@@ -123,15 +122,10 @@ def implicit_viscous_velocity(state, model, work, nb, moving, eta, gap, dt, volu
     if friction is not None:
         a = (a + sp.diags(dt * friction[rows])).tocsr()
     u_star = state.velocity.copy()
-    total = SolveInfo(0, 0.0, True, 0.0, 0.0, False)
-    components = (0, 2) if model.dim == 2 else (0, 1, 2)
-    for c in components:
-        x, info = work.viscous_solver.solve(a, rhs[:, c], state.velocity[rows, c])
-        u_star[rows, c] = x
-        total = SolveInfo(total.iterations + info.iterations, max(total.residual, info.residual),
-                          total.converged and info.converged,
-                          total.setup_seconds + info.setup_seconds,
-                          total.solve_seconds + info.solve_seconds, total.rebuilt or info.rebuilt)
+    components = [0, 2] if model.dim == 2 else [0, 1, 2]
+    x, total = work.viscous_solver.solve_columns(a, rhs[:, components],
+                                                 state.velocity[rows][:, components])
+    u_star[np.ix_(rows, components)] = x
     return u_star, total
 
 
