@@ -82,6 +82,24 @@ def test_solvers_match_direct_solution(method):
     assert info2.iterations <= 1
 
 
+@pytest.mark.parametrize("method", ["jacobi-cg", "amg-cg"])
+def test_solve_columns_gives_each_column_the_bits_of_its_own_solve(method):
+    """The viscous step's components in one solve (jacobi_cg_columns): every column has the
+    iterations and the bits of solving the columns one after another with one solver (as the
+    step did before), a zero right-hand side included."""
+    (a, b, rows, _), _ = _system(hydrostatic(dim=2, spacing=0.025))
+    rhs = np.column_stack([b, 1e-3 * b[::-1], np.zeros_like(b)])
+    x0 = np.column_stack([np.zeros_like(b), 0.5 * b, b])
+    x, total = PressureSolver(method, rtol=1e-9).solve_columns(a, rhs, x0)
+    iterations, alone = 0, PressureSolver(method, rtol=1e-9)
+    for j in range(3):
+        xj, info = alone.solve(a, rhs[:, j], x0[:, j])
+        iterations += info.iterations
+        np.testing.assert_array_equal(x[:, j], xj)
+    assert total.converged and total.iterations == iterations > 0
+    assert not x[:, 2].any()
+
+
 def test_spare_rows_leave_the_pressure_carrying_system_unchanged():
     """Rows for particles outside has_pressure are decoupled p = 0 rows that no other row sees:
     the solution on the pressure-carrying particles is the one without them."""
