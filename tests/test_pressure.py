@@ -90,8 +90,9 @@ def test_solve_columns_gives_each_column_the_bits_of_its_own_solve(method):
     (a, b, rows, _), _ = _system(hydrostatic(dim=2, spacing=0.025))
     rhs = np.column_stack([b, 1e-3 * b[::-1], np.zeros_like(b)])
     x0 = np.column_stack([np.zeros_like(b), 0.5 * b, b])
-    x, total = PressureSolver(method, rtol=1e-9).solve_columns(a, rhs, x0)
-    iterations, alone = 0, PressureSolver(method, rtol=1e-9)
+    # each solver its own copy: pyamg keeps a spectral-radius estimate on the matrix object
+    x, total = PressureSolver(method, rtol=1e-9).solve_columns(a.copy(), rhs, x0)
+    iterations, alone, a = 0, PressureSolver(method, rtol=1e-9), a.copy()
     for j in range(3):
         xj, info = alone.solve(a, rhs[:, j], x0[:, j])
         iterations += info.iterations
