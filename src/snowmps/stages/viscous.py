@@ -27,6 +27,7 @@ from ..physics.overburden import coulomb_normal_stress
 from ..physics.stress import gradient_matrices, near_free_surface, stress_operator, \
     velocity_gradient
 from ..physics.viscosity import assemble_viscous, explicit_limit, predict_velocity
+from ..solvers.sparse import csr_add
 from ..walls.stamps import wall_part
 from .motion import advance
 
@@ -120,7 +121,7 @@ def implicit_viscous_velocity(state, model, work, nb, moving, eta, gap, dt, volu
     a, rhs, rows = viscous_system(state, model, work, nb, moving, eta, gap, dt, volume, wall,
                                   slip_cut)
     if friction is not None:
-        a = (a + sp.diags(dt * friction[rows])).tocsr()
+        a = csr_add(a, sp.diags(dt * friction[rows]).tocsr())
     u_star = state.velocity.copy()
     components = [0, 2] if model.dim == 2 else [0, 1, 2]
     x, total = work.viscous_solver.solve_columns(a, rhs[:, components],
@@ -152,11 +153,11 @@ def viscous_system(state, model, work, nb, moving, eta, gap, dt, volume=None, wa
     wall_b = wall_part(wall, "b")
     if wall_b is not None:
         scale = dt * 2.0 * model.dim / (ll.lam * ll.n0 * model.material.density)
-        a = (a + sp.diags(scale * (pair_eta * wall_b)[rows])).tocsr()
+        a = csr_add(a, sp.diags(scale * (pair_eta * wall_b)[rows]).tocsr())
     if stress:
         k, k0, c = yield_operator(state, model, work, nb, moving, eta, gap, volume,
                                   wall_part(wall, "s"), slip_cut)
-        a = (a + dt * k).tocsr()
+        a = csr_add(a, k, dt)  # scipy's a + dt k, on all threads
         rhs = rhs - dt * (k0 - c)
     return a, rhs, rows
 
