@@ -137,3 +137,26 @@ def test_the_force_on_a_tank_wall_is_the_hydrostatic_one():
     exact = RHO * 9.81 * H**2 / 2
     f = np.mean(samples, axis=0)
     assert f[0] == pytest.approx(exact, rel=0.02) and abs(f[2]) < 0.01 * exact
+
+
+def test_sums_reused_at_the_same_positions_are_those_of_a_fresh_pass():
+    """SurfaceWalls.sums serves its last sums again at the same positions for rows among the
+    last rows (the erosion stage's pass is the next step's): the same numbers as a pass of
+    its own, zeros outside the rows, and a fresh pass once a particle moved or a row is new."""
+    from snowmps.walls.surface import SurfaceWalls
+
+    case = hydrostatic(dim=3, spacing=0.05, height=0.2, width=0.2, end_time=0.1,
+                       wall_model="surface")
+    walls, fresh = SurfaceWalls(case.model, case.walls), SurfaceWalls(case.model, case.walls)
+    pos = case.state.position.copy()
+    every = np.ones(len(pos), dtype=bool)
+    some = every.copy()
+    some[::3] = False
+    walls.sums(pos, every)
+    np.testing.assert_array_equal(walls.sums(pos, some), fresh.sums(pos, some))
+    assert not walls.sums(pos, some)[~some].any() and walls.sums(pos, some)[some].any()
+    moved = pos.copy()
+    moved[0, 2] += 0.3 * 0.05
+    np.testing.assert_array_equal(walls.sums(moved, every), fresh.sums(moved, every))
+    walls.sums(moved, some)  # the last rows are now `some`: `every` needs a pass
+    np.testing.assert_array_equal(walls.sums(moved, every), fresh.sums(moved, every))

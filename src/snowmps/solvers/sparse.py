@@ -114,8 +114,8 @@ def csr_add(a: sp.csr_matrix, b: sp.csr_matrix, scale: float = 1.0) -> sp.csr_ma
     out_val = np.empty(room)
     kept = np.zeros(m, dtype=np.int64)
     a_ptr, b_ptr = a.indptr.astype(np.int64), b.indptr.astype(np.int64)
-    _add_rows(a_ptr, a.indices, a.data.astype(np.float64), b_ptr, b.indices,
-              b.data.astype(np.float64), float(scale), n_col, merge, _blocks(m), out_idx,
+    _add_rows(a_ptr, a.indices, a.data.astype(np.float64, copy=False), b_ptr, b.indices,
+              b.data.astype(np.float64, copy=False), float(scale), n_col, merge, _blocks(m), out_idx,
               out_val, kept)
     index = np.int32 if max(room, n_col) < np.iinfo(np.int32).max else np.int64  # as scipy
     out_ptr = np.zeros(m + 1, dtype=index)

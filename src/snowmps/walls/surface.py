@@ -52,6 +52,7 @@ class SurfaceWalls(WallModel):
         m = model
         self.reach = m.re_laplacian
         self.offsets = stamp_offsets(self.reach, m.spacing, m.dim)
+        self._last = None  # (position, rows, sums) of the last call (sums)
 
     # -- the WallModel contract
     def list_rows(self, state):
@@ -73,12 +74,27 @@ class SurfaceWalls(WallModel):
     # -- the sums
     def sums(self, position, rows, tag: int = -2) -> np.ndarray:
         """(n, WIDTH) wall sums at ``position`` for ``rows`` (walls/stamps.py); their pressure
-        columns hold the wall's pressure less the particle's own."""
+        columns hold the wall's pressure less the particle's own.
+
+        A particle's row depends on its own position alone, so the last call's sums serve
+        again when the positions are the same and ``rows`` are among its rows (the erosion
+        stage's sums at the end of a step are the next step's at r^m unless the particles
+        were reordered or snow was eroded): one of the three passes of a step saved, the
+        same bits."""
+        last = self._last
+        if (tag == -2 and last is not None and position.shape == last[0].shape
+                and not (rows & ~last[1]).any() and np.array_equal(position, last[0])):
+            out = last[2].copy()
+            out[~rows] = 0.0
+            return out
         m = self.model
-        return wall_sums(position, rows, *self.arrays, self.offsets, m.spacing, m.dim,
-                         m.re_density, m.re_laplacian, m.re_shear_rate, self.reach,
-                         m.material.density, m.gravity_vector,
-                         m.viscous.wall_mirror_beta_max, tag)
+        out = wall_sums(position, rows, *self.arrays, self.offsets, m.spacing, m.dim,
+                        m.re_density, m.re_laplacian, m.re_shear_rate, self.reach,
+                        m.material.density, m.gravity_vector,
+                        m.viscous.wall_mirror_beta_max, tag)
+        if tag == -2:
+            self._last = (position.copy(), rows.copy(), out.copy())
+        return out
 
     def begin(self, ctx) -> None:
         """At r^m: the no-slip terms of the moving particles (gap, beta-weighted sums)."""
