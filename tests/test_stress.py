@@ -139,6 +139,39 @@ def test_weighted_gram_matches_the_sparse_product():
     assert np.allclose(k.toarray(), expected, rtol=1e-12, atol=1e-12 * np.abs(expected).max())
 
 
+@pytest.mark.parametrize("dim", [2, 3])
+def test_k_added_into_a_matrix_has_the_bits_of_scipys_sum(dim):
+    """stress_operator(..., into=a, scale=dt) is scipy's a + dt K entry for entry, in scipy's
+    order (what the viscous step solves with), a with unsorted rows as the step's are, and
+    with zero weights (K's explicit zeros) on some rows."""
+    import scipy.sparse as sp
+
+    pos, moving, depth, nb, gap = _slab(layers=5, depth_layers=3, jitter=0.2, seed=7, dim=dim,
+                                        length=6)
+    vel = np.zeros_like(pos)
+    re = 2.1 * L0
+    n0 = lattice_constants(L0, re, dim).n0
+    g, known, rows = gradient_matrices(pos, vel, nb.indptr, nb.indices, moving, re=re, n0=n0,
+                                       dim=dim, wall_depth=depth, gap=gap, beta_max=6.0)
+    rng = np.random.default_rng(3)
+    w = rng.uniform(0.0, 3.0, len(rows))
+    w[rng.random(len(rows)) < 0.3] = 0.0
+    m = len(rows)
+    a = (sp.random(m, m, density=0.02, random_state=4, format="csr") + sp.eye(m)).tocsr()
+    for i in range(m):  # the rows in a scrambled order, as assemble_viscous leaves them
+        lo, hi = a.indptr[i], a.indptr[i + 1]
+        order = rng.permutation(hi - lo)
+        a.indices[lo:hi], a.data[lo:hi] = a.indices[lo:hi][order], a.data[lo:hi][order]
+    a.has_sorted_indices = False
+    k, _, _ = stress_operator(g, known, w, vel[rows], rho=1.0)
+    added, _, _ = stress_operator(g, known, w, vel[rows], rho=1.0, into=a, scale=1e-3)
+    expected = a + 1e-3 * k
+    np.testing.assert_array_equal(added.indptr, expected.indptr)
+    np.testing.assert_array_equal(added.indices, expected.indices)
+    np.testing.assert_array_equal(added.data, expected.data)
+    assert added.indices.dtype == expected.indices.dtype
+
+
 def test_explicit_and_implicit_stress_steps_agree_for_a_small_step():
     from snowmps.cases.periodic import bingham_poiseuille
     from snowmps.state import Kind

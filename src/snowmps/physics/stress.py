@@ -245,8 +245,132 @@ def _weighted_gram(t_ptr, t_idx, t_val, ptr, idx, val, w, m):
     return k
 
 
+@nb.njit(parallel=True, cache=True)
+def _union_counts(a_ptr, a_idx, t_ptr, t_idx, ptr, idx, m, blocks):
+    """Per row, the columns of a's row and of G^T W G's row together."""
+    counts = np.zeros(m, dtype=np.int64)
+    for block in nb.prange(blocks):
+        marker = np.full(m, -1, dtype=np.int64)
+        for i in range(block * m // blocks, (block + 1) * m // blocks):
+            n = 0
+            for p in range(nb.uint64(a_ptr[i]), nb.uint64(a_ptr[i + 1])):
+                j = nb.uint64(a_idx[p])
+                if marker[j] != i:
+                    marker[j] = i
+                    n += 1
+            for p in range(nb.uint64(t_ptr[i]), nb.uint64(t_ptr[i + 1])):
+                k = nb.uint64(t_idx[p])
+                for q in range(nb.uint64(ptr[k]), nb.uint64(ptr[k + 1])):
+                    j = nb.uint64(idx[q])
+                    if marker[j] != i:
+                        marker[j] = i
+                        n += 1
+            counts[i] = n
+    return counts
+
+
+@nb.njit(parallel=True, cache=True)
+def _gram_add_fill(a_ptr, a_idx, a_val, t_ptr, t_idx, t_val, ptr, idx, val, w, scale, m,
+                   blocks, out_ptr, out_idx, out_val, kept, ordered):
+    """Row i of a + scale K (K = sum_b G_b^T diag(w) G_b, each entry summed as _gram_fill
+    sums it) into out[out_ptr[i]:], in the order of solvers/sparse.csr_add for unsorted rows
+    (the columns in the reverse of their first appearance, a's row first, then K's; exact
+    zeros left out); its length into kept[i], and whether K's row came in increasing column
+    order into ordered[i]."""
+    three = val.shape[1] > 2
+    for block in nb.prange(blocks):
+        a_row = np.zeros(m)
+        k_row = np.zeros(m)
+        nxt = np.full(m, -1, dtype=np.int32)
+        in_k = np.full(m, -1, dtype=np.int32)  # i once column j is in K's row i
+        for i in range(block * m // blocks, (block + 1) * m // blocks):
+            head = -2
+            length = 0
+            for p in range(nb.uint64(a_ptr[i]), nb.uint64(a_ptr[i + 1])):
+                j = a_idx[p]
+                a_row[j] += a_val[p]
+                if nxt[j] == -1:
+                    nxt[j] = head
+                    head = j
+                    length += 1
+            last = -1
+            rising = True
+            for p in range(nb.uint64(t_ptr[i]), nb.uint64(t_ptr[i + 1])):
+                k = nb.uint64(t_idx[p])  # G[k, i] != 0
+                wk = w[k]
+                t0 = t_val[p, 0]
+                t1 = t_val[p, 1]
+                t2 = t_val[p, 2] if three else 0.0
+                for q in range(nb.uint64(ptr[k]), nb.uint64(ptr[k + 1])):
+                    j = idx[q]
+                    if three:
+                        v = (t0 * val[q, 0] + t1 * val[q, 1] + t2 * val[q, 2]) * wk
+                    else:
+                        v = (t0 * val[q, 0] + t1 * val[q, 1]) * wk
+                    if in_k[j] == i:
+                        k_row[j] += v
+                        continue
+                    in_k[j] = i
+                    k_row[j] = v
+                    rising = rising and j > last
+                    last = j
+                    if nxt[j] == -1:
+                        nxt[j] = head
+                        head = j
+                        length += 1
+            start = out_ptr[i]
+            n = 0
+            for _ in range(length):
+                j = head
+                b = 0.0 + scale * k_row[j] if in_k[j] == i else 0.0
+                v = a_row[j] + b
+                if v != 0.0:
+                    out_idx[start + n] = j
+                    out_val[start + n] = v
+                    n += 1
+                head = nxt[j]
+                nxt[j] = -1
+                a_row[j] = 0.0
+            kept[i] = n
+            ordered[i] = rising
+
+
+def _gram_added(a, t_ptr, t_idx, t_val, ptr, idx, val, w, m, scale):
+    """a + scale K with the bits of csr_add(a, K, scale) (solvers/sparse.py), without forming
+    K: half the passes over memory of the two steps."""
+    from ..solvers.sparse import csr_add, index_dtype, sorted_rows
+
+    blocks = _blocks(m)
+    a_ptr, a_idx = a.indptr, a.indices
+    counts = _union_counts(a_ptr, a_idx, t_ptr, t_idx, ptr, idx, m, blocks)
+    out_ptr = np.zeros(m + 1, dtype=np.int64)
+    np.cumsum(counts, out=out_ptr[1:])
+    out_idx = np.empty(out_ptr[-1], dtype=np.int64)
+    out_val = np.empty(out_ptr[-1])
+    kept = np.zeros(m, dtype=np.int64)
+    ordered = np.zeros(m, dtype=np.bool_)
+    _gram_add_fill(a_ptr, a_idx, a.data.astype(np.float64, copy=False), t_ptr, t_idx, t_val,
+                   ptr, idx, val, np.ascontiguousarray(w), float(scale), m, blocks, out_ptr,
+                   out_idx, out_val, kept, ordered)
+    if ordered.all() and sorted_rows(a_ptr, a_idx):  # both sorted: csr_add merges instead
+        return csr_add(a, _weighted_gram(t_ptr, t_idx, t_val, ptr, idx, val, w, m), scale)
+    index = index_dtype(a.nnz + out_ptr[-1], m)
+    if kept.sum() == out_ptr[-1]:  # nothing summed to zero: no gaps to close
+        out = sp.csr_matrix((out_val, out_idx.astype(index), out_ptr.astype(index)),
+                            shape=(m, m))
+    else:
+        new_ptr = np.zeros(m + 1, dtype=np.int64)
+        np.cumsum(kept, out=new_ptr[1:])
+        keep = np.repeat(out_ptr[:-1], kept) + (np.arange(new_ptr[-1])
+                                                 - np.repeat(new_ptr[:-1], kept))
+        out = sp.csr_matrix((out_val[keep], out_idx[keep].astype(index),
+                             new_ptr.astype(index)), shape=(m, m))
+    out.has_sorted_indices = False
+    return out
+
+
 def stress_operator(gradients, known, eta_yield, velocity, *, rho, eta_yield_now=None,
-                    bulk=None):
+                    bulk=None, into=None, scale=1.0):
     """(K, k0, c): the yield term per unit mass over the matrix rows,
 
         (1/rho) div(eta_y grad u_a)  =  -(K @ u_a + k0[:, a]) + c[:, a],
@@ -272,6 +396,10 @@ def stress_operator(gradients, known, eta_yield, velocity, *, rho, eta_yield_now
     replace it by the particle's own stress outside (measured on the cohesive slope layer of
     ``coulomb-slope``: a layer thinner than h_c, pushed down-slope by its top layers, flowed
     at 29 % of the reference speed).
+
+    ``into``: a CSR matrix of the rows' size; then the first result is into + scale K, with
+    the bits of solvers/sparse.csr_add(into, K, scale), formed without K itself (the
+    backward-Euler matrix of the viscous step).
     """
     now = w = np.asarray(eta_yield, float) / rho
     if eta_yield_now is not None:
@@ -284,7 +412,10 @@ def stress_operator(gradients, known, eta_yield, velocity, *, rho, eta_yield_now
                          "(as gradient_matrices builds them)")
     val = np.ascontiguousarray(np.column_stack([g.data for g in gradients]))
     t_ptr, t_idx, t_val = _transpose(ptr, idx, val, m)
-    k = _weighted_gram(t_ptr, t_idx, t_val, ptr, idx, val, w, m)
+    if into is None:
+        k = _weighted_gram(t_ptr, t_idx, t_val, ptr, idx, val, w, m)
+    else:
+        k = _gram_added(into.tocsr(), t_ptr, t_idx, t_val, ptr, idx, val, w, m, scale)
     # G_b^T (w known_b), (G_b^T 1) and the lagged correction
     k0 = np.zeros((m, 3))
     c = np.zeros_like(k0)

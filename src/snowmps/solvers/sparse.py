@@ -23,7 +23,7 @@ def _blocks(m: int) -> int:
 
 
 @nb.njit(cache=True)
-def _sorted_rows(ptr, idx):
+def sorted_rows(ptr, idx):
     """True when every row's columns increase strictly (scipy's canonical format)."""
     for i in range(ptr.shape[0] - 1):
         for q in range(ptr[i] + 1, ptr[i + 1]):
@@ -102,12 +102,17 @@ def _compact(a_ptr, b_ptr, out_idx, out_val, out_ptr, idx, val):
             val[out_ptr[i] + k] = out_val[src + k]
 
 
+def index_dtype(room: int, n_col: int):
+    """The index type scipy gives a sum with room for ``room`` entries."""
+    return np.int32 if max(room, n_col) < np.iinfo(np.int32).max else np.int64
+
+
 def csr_add(a: sp.csr_matrix, b: sp.csr_matrix, scale: float = 1.0) -> sp.csr_matrix:
     """a + scale * b as CSR, with scipy's entries in scipy's order (module docstring)."""
     if a.shape != b.shape:
         raise ValueError(f"csr_add: shapes {a.shape} and {b.shape} differ")
     a, b = a.tocsr(), b.tocsr()
-    merge = bool(_sorted_rows(a.indptr, a.indices) and _sorted_rows(b.indptr, b.indices))
+    merge = bool(sorted_rows(a.indptr, a.indices) and sorted_rows(b.indptr, b.indices))
     m, n_col = a.shape
     room = a.nnz + b.nnz
     out_idx = np.empty(room, dtype=np.int64)
@@ -117,7 +122,7 @@ def csr_add(a: sp.csr_matrix, b: sp.csr_matrix, scale: float = 1.0) -> sp.csr_ma
     _add_rows(a_ptr, a.indices, a.data.astype(np.float64, copy=False), b_ptr, b.indices,
               b.data.astype(np.float64, copy=False), float(scale), n_col, merge, _blocks(m), out_idx,
               out_val, kept)
-    index = np.int32 if max(room, n_col) < np.iinfo(np.int32).max else np.int64  # as scipy
+    index = index_dtype(room, n_col)
     out_ptr = np.zeros(m + 1, dtype=index)
     np.cumsum(kept, out=out_ptr[1:])
     idx = np.empty(out_ptr[-1], dtype=index)

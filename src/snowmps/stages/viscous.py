@@ -154,10 +154,9 @@ def viscous_system(state, model, work, nb, moving, eta, gap, dt, volume=None, wa
     if wall_b is not None:
         scale = dt * 2.0 * model.dim / (ll.lam * ll.n0 * model.material.density)
         a = csr_add(a, sp.diags(scale * (pair_eta * wall_b)[rows]).tocsr())
-    if stress:
-        k, k0, c = yield_operator(state, model, work, nb, moving, eta, gap, volume,
-                                  wall_part(wall, "s"), slip_cut)
-        a = csr_add(a, k, dt)  # scipy's a + dt k, on all threads
+    if stress:  # a + dt K, formed at once
+        a, k0, c = yield_operator(state, model, work, nb, moving, eta, gap, volume,
+                                  wall_part(wall, "s"), slip_cut, into=a, scale=dt)
         rhs = rhs - dt * (k0 - c)
     return a, rhs, rows
 
@@ -173,14 +172,15 @@ def pair_viscosity(model, eta, moving):
 
 
 def yield_operator(state, model, work, nb, moving, eta, gap, volume=None, wall_s=None,
-                   slip_cut=None):
+                   slip_cut=None, into=None, scale=1.0):
     """K, k0, c of physics/stress.stress_operator for (1 - theta) eta_y, eta_y = eta' - eta, over
     the moving particles (clipped at 0: a given dilatant k below eta/gdot would make it
     negative; theta = ``yield_pair_fraction``, the share on the pairs), c at the current
     velocity. ``wall_s``: the surface walls' part of the gradient (walls/stamps.py).
     ``slip_cut``: rows whose stencil a free-slip wall cuts (the Coulomb bed, physics/bed.py);
     like the free surface's, they get no correction c: a free-slip wall is traction-free, and
-    c there would apply the layer's own shear stress to the wall, a second bed friction."""
+    c there would apply the layer's own shear stress to the wall, a second bed friction.
+    ``into``, ``scale``: K comes back as into + scale K (stress_operator)."""
     grads, known, rows = gradient_matrices(
         state.position, state.velocity, *nb.within(model.re_shear_rate), moving,
         re=model.re_shear_rate, n0=model.lattice_shear_rate.n0, dim=model.dim,
@@ -203,4 +203,4 @@ def yield_operator(state, model, work, nb, moving, eta, gap, volume=None, wall_s
         surface = surface | slip_cut
     return stress_operator(grads, known, eta_yield, velocity, rho=model.material.density,
                            eta_yield_now=share * np.maximum(eta_now - eta0, 0.0),
-                           bulk=~surface[rows])
+                           bulk=~surface[rows], into=into, scale=scale)
