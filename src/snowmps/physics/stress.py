@@ -345,7 +345,8 @@ def _gram_added(a, t_ptr, t_idx, t_val, ptr, idx, val, w, m, scale):
     counts = _union_counts(a_ptr, a_idx, t_ptr, t_idx, ptr, idx, m, blocks)
     out_ptr = np.zeros(m + 1, dtype=np.int64)
     np.cumsum(counts, out=out_ptr[1:])
-    out_idx = np.empty(out_ptr[-1], dtype=np.int64)
+    index = index_dtype(a.nnz + out_ptr[-1], m)
+    out_idx = np.empty(out_ptr[-1], dtype=index)
     out_val = np.empty(out_ptr[-1])
     kept = np.zeros(m, dtype=np.int64)
     ordered = np.zeros(m, dtype=np.bool_)
@@ -354,17 +355,15 @@ def _gram_added(a, t_ptr, t_idx, t_val, ptr, idx, val, w, m, scale):
                    out_idx, out_val, kept, ordered)
     if ordered.all() and sorted_rows(a_ptr, a_idx):  # both sorted: csr_add merges instead
         return csr_add(a, _weighted_gram(t_ptr, t_idx, t_val, ptr, idx, val, w, m), scale)
-    index = index_dtype(a.nnz + out_ptr[-1], m)
     if kept.sum() == out_ptr[-1]:  # nothing summed to zero: no gaps to close
-        out = sp.csr_matrix((out_val, out_idx.astype(index), out_ptr.astype(index)),
-                            shape=(m, m))
+        out = sp.csr_matrix((out_val, out_idx, out_ptr.astype(index)), shape=(m, m))
     else:
         new_ptr = np.zeros(m + 1, dtype=np.int64)
         np.cumsum(kept, out=new_ptr[1:])
         keep = np.repeat(out_ptr[:-1], kept) + (np.arange(new_ptr[-1])
                                                  - np.repeat(new_ptr[:-1], kept))
-        out = sp.csr_matrix((out_val[keep], out_idx[keep].astype(index),
-                             new_ptr.astype(index)), shape=(m, m))
+        out = sp.csr_matrix((out_val[keep], out_idx[keep], new_ptr.astype(index)),
+                            shape=(m, m))
     out.has_sorted_indices = False
     return out
 
