@@ -413,7 +413,7 @@ def test_mesh_dropped_onto_a_slope_matches_a_box(tmp_path):
     assert under.max() == pytest.approx((LAYERS - 0.5) * l0, abs=0.5 * l0)
     assert no_close_pairs(a, l0, 0.45)
     # as surfaces: the box is one body, its top 3 m over the highest ground under it
-    # (lattice columns); the mesh is refused in one line
+    # (lattice columns); the mesh dropped onto the terrain is refused in one line
     surf = {"walls": "surface"}
     case = build_case(parse_scenario({**dem_scenario(dem, [box]), "numerics": surf}))
     assert [b.tag for b in case.walls.bodies] == [-1, 0] and case.walls.thinnest == 3.0
@@ -428,8 +428,8 @@ def test_mesh_dropped_onto_a_slope_matches_a_box(tmp_path):
     assert case.walls.extent(0, [1.0, 0.0, 0.0]) == pytest.approx((pb[:, 0].min(),
                                                                    pb[:, 0].max()))
     toml.write_text(tomli_w.dumps({**scenario, "numerics": surf}))
-    with pytest.raises(ScenarioError, match=r"obstacles.0 \(m\): mesh obstacles are not yet "
-                                            "surfaces"):
+    with pytest.raises(ScenarioError, match=r"obstacles.0 \(m\): on_terrain meshes are not "
+                                            "yet surfaces"):
         build_case(load_scenario(str(toml)), tmp_path)
 
 
@@ -667,3 +667,60 @@ def test_a_wall_on_the_chute_as_surface_bodies():
     mid = np.mean(line, axis=0)
     phi = _union_distance(case.walls, np.array([[*mid, 0.09], [*mid, 0.07]]))
     assert phi == pytest.approx([0.01, -0.01], abs=1e-9)
+
+
+def test_a_mesh_as_a_surface_is_the_box_it_describes(tmp_path):
+    """An STL cube on the chute's runout as a surface body (a distance grid every l0/2, the
+    exact distance to its triangles, the parity sign) against the same cube as a box: the
+    signed distance within 1e-9 where a face is nearest and within 0.1 l0 outside near its
+    edges and corners (trilinear between grid points), and the wall sums of particles around it
+    (number density within 2 % of its largest, gap exact) the box's where a face is nearest
+    (measured: 1.03 %, the stamps near an edge); on_terrain meshes refused in one line."""
+    from snowmps.walls.geometry import body_distance
+    from snowmps.walls.stamps import COLUMNS
+    from snowmps.walls.surface import SurfaceWalls
+
+    l0, side = 0.02, 0.1
+    lo = np.array([4.6, 0.1, 0.0])
+    stl = write_stl(tmp_path / "cube.stl", cube([0, 0, 0], [side] * 3))
+    surf = {"walls": "surface"}
+    mesh = {"type": "mesh", "name": "cube", "path": str(stl), "offset_m": lo.tolist()}
+    box = {"type": "box", "name": "cube", "lo_m": lo.tolist(), "hi_m": (lo + side).tolist()}
+    cases = [build_case(parse_scenario({**chute_scenario([o], spacing=l0), "numerics": surf}))
+             for o in (mesh, box)]
+    grid = [b for b in cases[0].walls.bodies if b.tag == 0]
+    assert len(grid) == 1 and grid[0].kind == 4 and grid[0].thickness == pytest.approx(side)
+    assert cases[0].walls.thinnest == pytest.approx(side)
+    arrays = cases[0].walls.arrays()[:7]
+    b = cases[0].walls.bodies.index(grid[0])
+    rng = np.random.default_rng(1)
+    probes = lo + rng.uniform(-3 * l0, side + 3 * l0, (4000, 3))
+    centre = lo + 0.5 * side
+    q = np.abs(probes - centre) - 0.5 * side  # the box's exact signed distance
+    exact = np.linalg.norm(np.maximum(q, 0), axis=1) + np.minimum(q.max(axis=1), 0)
+    phi = np.array([body_distance(b, *x, *arrays)[0] for x in probes])
+    face = (q > 0).sum(axis=1) <= 1  # outside at most one face's plane: a face is nearest
+    face &= (q.max(axis=1) > -0.5 * side + 0.5 * l0)  # (inside: not at the centre's ridges)
+    inside_face = (q < 0).all(axis=1) & (np.sort(q, axis=1)[:, -1] - np.sort(q, axis=1)[:, -2]
+                                         > l0)
+    assert np.abs(phi - exact)[face & ((q > 0).any(axis=1) | inside_face)].max() < 1e-9
+    # trilinear across the kinks of the distance at edges and corners (measured: 0.088 l0
+    # outside, 0.130 l0 inside)
+    assert np.abs(phi - exact)[exact > 0].max() < 0.1 * l0
+    assert np.abs(phi - exact).max() < 0.15 * l0
+    # the wall sums of particles around the cube: those of the box
+    walls = [SurfaceWalls(c.model, c.walls) for c in cases]
+    # (above the runout's floor, and where a face is nearest: beyond an edge a polytope's
+    # distance is the largest of its planes', the mesh's the true one)
+    around = probes[(exact > 0.3 * l0) & (exact < 2.5 * l0) & ((q > 0).sum(axis=1) == 1)
+                    & (probes[:, 2] > lo[2] + 0.3 * l0)]
+    rows = np.ones(len(around), bool)
+    s_mesh, s_box = (w.sums(around, rows) for w in walls)
+    n_mesh, n_box = s_mesh[:, COLUMNS["n"]], s_box[:, COLUMNS["n"]]
+    near = n_box > 0.05 * n_box.max()
+    assert np.abs(n_mesh - n_box)[near].max() < 0.02 * n_box.max()
+    assert np.abs(s_mesh[:, COLUMNS["gap"]] - s_box[:, COLUMNS["gap"]])[near].max() < 1e-9
+    on_terrain = {**chute_scenario([{**mesh, "on_terrain": True}], spacing=l0), "numerics": surf}
+    with pytest.raises(ScenarioError, match=r"obstacles.0 \(cube\): on_terrain meshes are not "
+                                            "yet surfaces"):
+        build_case(parse_scenario(on_terrain))

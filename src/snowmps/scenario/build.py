@@ -160,7 +160,7 @@ def _build_chute_case(sc: Scenario, base_dir: Path | None) -> Case:
         for k, o in enumerate(sc.obstacles):
             geometry.bodies += (surface_bodies(placed_at[k], k, o.name, BASE)
                                 if k in placed_at else chute_bodies(o, k, width, dim))
-        geometry.thinnest = thinnest(sc.obstacles)
+        geometry.thinnest = thinnest(sc.obstacles, geometry.bodies)
 
     cover = np.zeros((0, 3))
     lift = 0.0
@@ -393,7 +393,8 @@ def _terrain_geometry(dem, extent, margin, obstacles=()):
     hi = np.array([xmax + margin, ymax + margin, np.inf])
     for k, (o, pl) in enumerate(obstacles):
         bodies += surface_bodies(pl, k, o.name, float(inner.min()) - margin)
-    return wall_geometry.WallGeometry(bodies, (lo, hi), thinnest([o for o, _ in obstacles]))
+    return wall_geometry.WallGeometry(bodies, (lo, hi),
+                                      thinnest([o for o, _ in obstacles], bodies))
 
 
 def _chute_cover(c, xs, zs, width, l0, dim, base_dir):

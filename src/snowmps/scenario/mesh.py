@@ -33,6 +33,7 @@ import struct
 import warnings
 from pathlib import Path
 
+import numba as nb
 import numpy as np
 
 from .ground import expand, finish, grid_columns, levels
@@ -189,6 +190,87 @@ def outward_normals(corners, cell):
     return np.where(inside_mesh(corners, probe, cell)[:, None], -n, n)
 
 
+# the mesh as a surface (MeshShape.bodies): a distance grid every GRID_STEP l0 reaching
+# GRID_MARGIN l0 beyond the mesh (beyond r_e,lap = 3.1 l0, the farthest a particle that sees
+# the wall can be), at most GRID_NODES_MAX points (8 bytes each)
+GRID_STEP, GRID_MARGIN, GRID_NODES_MAX = 0.5, 4.0, 40_000_000
+
+
+@nb.njit(cache=True)
+def _triangle_distance_sq(px, py, pz, t):
+    """Squared distance from p to triangle t (3, 3): the closest point found by the
+    triangle's Voronoi regions (Ericson 2005, Real-Time Collision Detection, 5.1.5)."""
+    ax, ay, az = t[0, 0], t[0, 1], t[0, 2]
+    abx, aby, abz = t[1, 0] - ax, t[1, 1] - ay, t[1, 2] - az
+    acx, acy, acz = t[2, 0] - ax, t[2, 1] - ay, t[2, 2] - az
+    apx, apy, apz = px - ax, py - ay, pz - az
+    d1 = abx * apx + aby * apy + abz * apz
+    d2 = acx * apx + acy * apy + acz * apz
+    if d1 <= 0.0 and d2 <= 0.0:  # vertex a
+        return apx * apx + apy * apy + apz * apz
+    bpx, bpy, bpz = px - t[1, 0], py - t[1, 1], pz - t[1, 2]
+    d3 = abx * bpx + aby * bpy + abz * bpz
+    d4 = acx * bpx + acy * bpy + acz * bpz
+    if d3 >= 0.0 and d4 <= d3:  # vertex b
+        return bpx * bpx + bpy * bpy + bpz * bpz
+    vc = d1 * d4 - d3 * d2
+    if vc <= 0.0 and d1 >= 0.0 and d3 <= 0.0:  # edge ab
+        v = d1 / (d1 - d3)
+        qx, qy, qz = apx - v * abx, apy - v * aby, apz - v * abz
+        return qx * qx + qy * qy + qz * qz
+    cpx, cpy, cpz = px - t[2, 0], py - t[2, 1], pz - t[2, 2]
+    d5 = abx * cpx + aby * cpy + abz * cpz
+    d6 = acx * cpx + acy * cpy + acz * cpz
+    if d6 >= 0.0 and d5 <= d6:  # vertex c
+        return cpx * cpx + cpy * cpy + cpz * cpz
+    vb = d5 * d2 - d1 * d6
+    if vb <= 0.0 and d2 >= 0.0 and d6 <= 0.0:  # edge ac
+        w = d2 / (d2 - d6)
+        qx, qy, qz = apx - w * acx, apy - w * acy, apz - w * acz
+        return qx * qx + qy * qy + qz * qz
+    va = d3 * d6 - d5 * d4
+    if va <= 0.0 and d4 - d3 >= 0.0 and d5 - d6 >= 0.0:  # edge bc
+        w = (d4 - d3) / ((d4 - d3) + (d5 - d6))
+        qx = bpx - w * (t[2, 0] - t[1, 0])
+        qy = bpy - w * (t[2, 1] - t[1, 1])
+        qz = bpz - w * (t[2, 2] - t[1, 2])
+        return qx * qx + qy * qy + qz * qz
+    denom = 1.0 / (va + vb + vc)  # the face
+    v, w = vb * denom, vc * denom
+    qx = apx - v * abx - w * acx
+    qy = apy - v * aby - w * acy
+    qz = apz - v * abz - w * acz
+    return qx * qx + qy * qy + qz * qz
+
+
+@nb.njit(parallel=True, cache=True)
+def _nearest_triangles(points, corners, lo, hi, band):
+    out = np.full(points.shape[0], band)
+    for i in nb.prange(points.shape[0]):
+        x, y, z = points[i, 0], points[i, 1], points[i, 2]
+        best = band * band
+        for t in range(corners.shape[0]):
+            # the triangle's box farther than the best so far: skip it
+            gx = max(lo[t, 0] - x, 0.0, x - hi[t, 0])
+            gy = max(lo[t, 1] - y, 0.0, y - hi[t, 1])
+            gz = max(lo[t, 2] - z, 0.0, z - hi[t, 2])
+            if gx * gx + gy * gy + gz * gz >= best:
+                continue
+            d = _triangle_distance_sq(x, y, z, corners[t])
+            if d < best:
+                best = d
+        out[i] = np.sqrt(best)
+    return out
+
+
+def mesh_distance(points, corners, band: float) -> np.ndarray:
+    """Distance from each point to the nearest triangle of ``corners`` (T, 3, 3), exact up to
+    ``band`` and ``band`` beyond it (every point against every triangle whose bounding box is
+    nearer than the best distance so far)."""
+    return _nearest_triangles(np.ascontiguousarray(points, float), corners,
+                              corners.min(axis=1), corners.max(axis=1), float(band))
+
+
 class MeshShape:
     """A closed mesh standing on (or placed over) a ground (ground.py)."""
 
@@ -199,9 +281,38 @@ class MeshShape:
             self.corners = self._dropped()
 
     def bodies(self, tag: int, name: str, bottom: float) -> list:
-        """Not yet: a mesh as a surface would be a distance grid (walls/geometry.py)."""
-        raise ScenarioError(f"{self.what}: mesh obstacles are not yet surfaces; use "
-                            "[numerics] walls = \"particles\"")
+        """The mesh as one surface-wall body: its signed distance (positive outside, in the
+        snow) sampled every GRID_STEP l0 on a grid that reaches GRID_MARGIN l0 beyond the
+        mesh (walls/geometry.distance_grid: trilinear in between, far away outside the grid).
+        Its size is the exact distance to the nearest triangle (mesh_distance), its sign the
+        ray-parity inside test of the particle model. A mesh dropped onto the terrain
+        (``on_terrain``) stands on the fill under it, which has no triangles: refused for
+        now in one line (place the mesh into the ground with ``offset_m`` instead: the
+        terrain's body hides the part under the ground)."""
+        from ..walls import geometry as g
+
+        if self.on_terrain:
+            raise ScenarioError(f"{self.what}: on_terrain meshes are not yet surfaces (the fill "
+                                "under them is not a mesh); set on_terrain = false with an "
+                                "offset_m that sinks the mesh into the ground, or use "
+                                "[numerics] walls = \"particles\"")
+        h = GRID_STEP * self.l0
+        flat = self.corners.reshape(-1, 3)
+        lo = flat.min(axis=0) - GRID_MARGIN * self.l0
+        shape = np.ceil((flat.max(axis=0) + GRID_MARGIN * self.l0 - lo) / h).astype(int) + 1
+        if np.prod(shape, dtype=float) > GRID_NODES_MAX:
+            raise ScenarioError(f"{self.what}: as a surface the mesh needs a distance grid of "
+                                f"{int(np.prod(shape, dtype=float)):,} points at l0 = {self.l0} m "
+                                f"(at most {GRID_NODES_MAX:,}); use [numerics] walls = "
+                                "\"particles\" or a coarser spacing")
+        axes = [lo[d] + h * np.arange(shape[d]) for d in range(3)]
+        nodes = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+        band = (GRID_MARGIN + 2 * GRID_STEP) * self.l0
+        size = mesh_distance(nodes, np.ascontiguousarray(self.corners, float), band)
+        phi = np.where(self.inside(nodes), -size, size).reshape(tuple(shape))
+        body = g.distance_grid(lo, h, phi, tag=tag, name=name)
+        body.thickness = float(np.ptp(flat, axis=0).min())
+        return [body]
 
     def _axes(self):
         lo, hi = self.corners.reshape(-1, 3).min(axis=0), self.corners.reshape(-1, 3).max(axis=0)

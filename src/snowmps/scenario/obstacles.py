@@ -138,12 +138,16 @@ def chute_bodies(o, k, width, dim) -> list:
                         "use [numerics] walls = \"particles\"")
 
 
-def thinnest(obstacles) -> float:
+def thinnest(obstacles, bodies=()) -> float:
     """The smallest thickness (m) of the obstacles' bodies, the step of the surface walls'
     swept keep-out test (walls/surface.py): a board's thickness, a stake's diameter, a wall's
-    crest, a box's smallest side; inf without obstacles."""
+    crest, a box's smallest side, a mesh's smallest bounding-box side (its ``bodies``, by
+    tag: a plate-shaped mesh's thickness when it lies along the axes; a thin plate turned
+    against them is thinner than that); inf without obstacles."""
     sizes = [np.inf]
-    for o in obstacles:
+    for k, o in enumerate(obstacles):
+        if o.type == "mesh":
+            sizes += [b.thickness for b in bodies if b.tag == k]
         if o.type == "board":
             sizes.append(o.thickness_m)
         elif o.type == "stakes":

@@ -46,6 +46,7 @@ class Body:
     tag: int = -1
     name: str = ""
     bounds: tuple | None = None  # (lo (3,), hi (3,)) of a finite body; None: unbounded
+    thickness: float = np.inf  # m: a grid body's smallest side (the keep-out test's step)
 
 
 def half_space(point, normal, tag: int = -1, name: str = "") -> Body:
