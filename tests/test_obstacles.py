@@ -691,6 +691,9 @@ def test_a_mesh_as_a_surface_is_the_box_it_describes(tmp_path):
     grid = [b for b in cases[0].walls.bodies if b.tag == 0]
     assert len(grid) == 1 and grid[0].kind == 4 and grid[0].thickness == pytest.approx(side)
     assert cases[0].walls.thinnest == pytest.approx(side)
+    # its extent along the flow (retained and passed snow) is the cube's, as the box's
+    for c in cases:
+        assert c.walls.extent(0, [1.0, 0.0, 0.0]) == pytest.approx((lo[0], lo[0] + side))
     arrays = cases[0].walls.arrays()[:7]
     b = cases[0].walls.bodies.index(grid[0])
     rng = np.random.default_rng(1)

@@ -312,6 +312,7 @@ class MeshShape:
         phi = np.where(self.inside(nodes), -size, size).reshape(tuple(shape))
         body = g.distance_grid(lo, h, phi, tag=tag, name=name)
         body.thickness = float(np.ptp(flat, axis=0).min())
+        body.bounds = (flat.min(axis=0), flat.max(axis=0))  # kept by surface_bodies
         return [body]
 
     def _axes(self):

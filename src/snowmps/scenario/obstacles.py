@@ -250,12 +250,17 @@ def surface_bodies(pl: Placed, k: int, name: str, bottom: float) -> list:
     """The surface-wall bodies of placed obstacle ``k``. Their bounds (what the obstacle's
     extent along the flow is taken from: retained and passed snow) are those of its particle
     shape, the solid above the ground and its foundation: the bodies themselves reach down to
-    ``bottom``, and a sloping face continued that far would move the obstacle's face upstream."""
+    ``bottom``, and a sloping face continued that far would move the obstacle's face upstream.
+    A mesh's distance grid keeps the mesh's own box (the particles' centres lie l0/2 inside
+    its faces)."""
+    from ..walls.geometry import GRID
+
     bodies = pl.bodies(k, name, bottom)
     if len(pl.points):
         bounds = (pl.points.min(axis=0), pl.points.max(axis=0))
         for b in bodies:
-            b.bounds = bounds
+            if b.kind != GRID:  # a mesh's grid has the mesh's own box (it stays above bottom)
+                b.bounds = bounds
     return bodies
 
 
