@@ -66,44 +66,6 @@ def _dot(a, b):
     return s
 
 
-@nb.njit(cache=True)
-def jacobi_cg(a_ptr, a_idx, a_val, b, x0, rtol, maxiter):
-    """Jacobi-preconditioned CG (Saad 2003, Alg. 9.1). Returns (x, iterations, rel. residual)."""
-    m = b.shape[0]
-    x = x0.copy()
-    bnorm = np.sqrt(_dot(b, b))
-    if bnorm == 0.0:
-        return np.zeros(m), 0, 0.0
-    inv_d = 1.0 / _diagonal(a_ptr, a_idx, a_val)
-    ax = np.empty(m)
-    csr_matvec(a_ptr, a_idx, a_val, x, ax)
-    r = b - ax
-    z = r * inv_d
-    p = z.copy()
-    rz = _dot(r, z)
-    rnorm = np.sqrt(_dot(r, r))
-    it = 0
-    q = np.empty(m)
-    while rnorm > rtol * bnorm and it < maxiter:
-        csr_matvec(a_ptr, a_idx, a_val, p, q)
-        alpha = rz / _dot(p, q)
-        rr = 0.0
-        rz_new = 0.0
-        for i in nb.prange(m):
-            x[i] += alpha * p[i]
-            r[i] -= alpha * q[i]
-            z[i] = r[i] * inv_d[i]
-            rr += r[i] * r[i]
-            rz_new += r[i] * z[i]
-        beta = rz_new / rz
-        rz = rz_new
-        for i in nb.prange(m):
-            p[i] = z[i] + beta * p[i]
-        rnorm = np.sqrt(rr)
-        it += 1
-    return x, it, rnorm / bnorm
-
-
 @nb.njit(parallel=True, cache=True)
 def _matvec_columns(ptr, idx, val, x, out):
     """out[j] = A x[j] for the k <= 3 rows of x (k, m) in one pass over A: each row's sum runs
@@ -128,10 +90,11 @@ def _matvec_columns(ptr, idx, val, x, out):
 
 @nb.njit(cache=True)
 def jacobi_cg_columns(a_ptr, a_idx, a_val, b, x0, rtol, maxiter):
-    """jacobi_cg on up to three right-hand sides b (k, m) with one matrix (the velocity
-    components of the viscous step): each iteration passes over A once for every column still
-    iterating, which is what the solve's time is spent on. Each column does jacobi_cg's own
-    arithmetic in its order and stops at its own iteration, so it gets jacobi_cg's bits.
+    """Jacobi-preconditioned CG (Saad 2003, Alg. 9.1) on up to three right-hand sides b (k, m)
+    with one matrix (the velocity components of the viscous step): each iteration passes over
+    A once for every column still iterating, which is what the solve's time is spent on. Each
+    column runs its own CG (its own scalars, its own stop), in the order one column alone
+    would, so a column gets the same bits as solved alone (k = 1: PressureSolver.solve).
     Returns (x (k, m), iterations (k,), relative residuals (k,))."""
     k, m = b.shape
     x = x0.copy()
@@ -251,9 +214,12 @@ class PressureSolver:
             t0 = time.perf_counter()
             # contiguous b and x0: one compiled version (a column of a (m, 3) right-hand
             # side is a strided view)
-            x, it, res = jacobi_cg(a.indptr, a.indices, a.data, np.ascontiguousarray(b),
-                                   np.ascontiguousarray(x0), self.rtol, self.maxiter)
-            return x, SolveInfo(it, res, res <= self.rtol, 0.0, time.perf_counter() - t0, False)
+            x, its, res = jacobi_cg_columns(a.indptr, a.indices, a.data,
+                                            np.ascontiguousarray(b, dtype=np.float64)[None],
+                                            np.ascontiguousarray(x0, dtype=np.float64)[None],
+                                            self.rtol, self.maxiter)
+            return x[0], SolveInfo(int(its[0]), float(res[0]), bool(res[0] <= self.rtol), 0.0,
+                                   time.perf_counter() - t0, False)
         return self._solve_amg(a, b, x0, preconditioner_matrix)
 
     def solve_columns(self, a, b, x0) -> tuple[np.ndarray, SolveInfo]:
