@@ -175,28 +175,10 @@ def _blocks(m):
     return max(1, min(m, 4 * nb.get_num_threads()))
 
 
-# The two Gram kernels index with unsigned integers (numba then skips the negative-index
+# The Gram kernels index with unsigned integers (numba then skips the negative-index
 # wrap-around) and take the row's column of G^T and w[k] out of the inner loop: half the time
 # of the fill at l0 = 1 cm on the chute (80 -> 42 ms), the same bits (the products are the
 # same, summed in the same order).
-
-
-@nb.njit(parallel=True, cache=True)
-def _gram_counts(t_ptr, t_idx, ptr, idx, m, blocks):
-    counts = np.zeros(m, dtype=np.int64)
-    for block in nb.prange(blocks):
-        marker = np.full(m, -1, dtype=np.int64)
-        for i in range(block * m // blocks, (block + 1) * m // blocks):
-            n = 0
-            for p in range(nb.uint64(t_ptr[i]), nb.uint64(t_ptr[i + 1])):
-                k = nb.uint64(t_idx[p])
-                for q in range(nb.uint64(ptr[k]), nb.uint64(ptr[k + 1])):
-                    j = nb.uint64(idx[q])
-                    if marker[j] != i:
-                        marker[j] = i
-                        n += 1
-            counts[i] = n
-    return counts
 
 
 @nb.njit(parallel=True, cache=True)
@@ -233,7 +215,8 @@ def _weighted_gram(t_ptr, t_idx, t_val, ptr, idx, val, w, m):
     """sum_b G_b^T diag(w) G_b as CSR, row by row (Gustavson) on all threads; the same bits
     whatever the thread count (a row's sums run in a fixed order)."""
     blocks = _blocks(m)
-    counts = _gram_counts(t_ptr, t_idx, ptr, idx, m, blocks)
+    none = np.zeros(m + 1, dtype=ptr.dtype)  # K's own columns: the union with no matrix
+    counts = _union_counts(none, idx[:0], t_ptr, t_idx, ptr, idx, m, blocks)
     out_ptr = np.zeros(m + 1, dtype=np.int64)
     np.cumsum(counts, out=out_ptr[1:])
     out_idx = np.empty(out_ptr[-1], dtype=np.int32)
