@@ -181,6 +181,15 @@ def _blocks(m):
 # same, summed in the same order).
 
 
+@nb.njit(inline="always", cache=True)
+def _gram_term(t0, t1, t2, val, q, wk, three):
+    """G[k, i] . G[k, j] w[k], the term of K[i, j] from particle k (t: G's column i at row k;
+    val[q]: row k at column j): one definition for both Gram kernels, whose bits must agree."""
+    if three:
+        return (t0 * val[q, 0] + t1 * val[q, 1] + t2 * val[q, 2]) * wk
+    return (t0 * val[q, 0] + t1 * val[q, 1]) * wk
+
+
 @nb.njit(parallel=True, cache=True)
 def _gram_fill(t_ptr, t_idx, t_val, ptr, idx, val, w, m, blocks, out_ptr, out_idx, out_val):
     three = val.shape[1] > 2  # 3D: x, y, z; 2D: x, z
@@ -197,10 +206,7 @@ def _gram_fill(t_ptr, t_idx, t_val, ptr, idx, val, w, m, blocks, out_ptr, out_id
                 t2 = t_val[p, 2] if three else 0.0
                 for q in range(nb.uint64(ptr[k]), nb.uint64(ptr[k + 1])):
                     j = nb.uint64(idx[q])
-                    if three:
-                        v = (t0 * val[q, 0] + t1 * val[q, 1] + t2 * val[q, 2]) * wk
-                    else:
-                        v = (t0 * val[q, 0] + t1 * val[q, 1]) * wk
+                    v = _gram_term(t0, t1, t2, val, q, wk, three)
                     at = slot[j]
                     if at < start:  # first time in row i (earlier rows sit below start)
                         slot[j] = start + n
@@ -286,10 +292,7 @@ def _gram_add_fill(a_ptr, a_idx, a_val, t_ptr, t_idx, t_val, ptr, idx, val, w, s
                 t2 = t_val[p, 2] if three else 0.0
                 for q in range(nb.uint64(ptr[k]), nb.uint64(ptr[k + 1])):
                     j = idx[q]
-                    if three:
-                        v = (t0 * val[q, 0] + t1 * val[q, 1] + t2 * val[q, 2]) * wk
-                    else:
-                        v = (t0 * val[q, 0] + t1 * val[q, 1]) * wk
+                    v = _gram_term(t0, t1, t2, val, q, wk, three)
                     if in_k[j] == i:
                         k_row[j] += v
                         continue
