@@ -33,6 +33,8 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..operators import as_period, as_volume, displacement, share, weight
+from ..solvers.sparse import row_blocks as _blocks  # (tests vary the count through _blocks)
+from ..solvers.sparse import close_gaps, csr_add, index_dtype, link_first, sorted_rows
 from .viscosity import moving_row_counts
 from .walls import wall_factor
 
@@ -169,10 +171,6 @@ def _transpose(ptr, idx, val, m):
     return t_ptr, t_idx, t_val
 
 
-def _blocks(m):
-    """Row blocks of the product, each with its own column marker of m entries: a few per
-    thread (the result does not depend on the count: each row sums in its own fixed order)."""
-    return max(1, min(m, 4 * nb.get_num_threads()))
 
 
 # The Gram kernels index with unsigned integers (numba then skips the negative-index
@@ -276,12 +274,8 @@ def _gram_add_fill(a_ptr, a_idx, a_val, t_ptr, t_idx, t_val, ptr, idx, val, w, s
             head = -2
             length = 0
             for p in range(nb.uint64(a_ptr[i]), nb.uint64(a_ptr[i + 1])):
-                j = a_idx[p]
-                a_row[j] += a_val[p]
-                if nxt[j] == -1:
-                    nxt[j] = head
-                    head = j
-                    length += 1
+                a_row[a_idx[p]] += a_val[p]
+                head, length = link_first(nxt, a_idx[p], head, length)
             last = -1
             rising = True
             for p in range(nb.uint64(t_ptr[i]), nb.uint64(t_ptr[i + 1])):
@@ -300,10 +294,7 @@ def _gram_add_fill(a_ptr, a_idx, a_val, t_ptr, t_idx, t_val, ptr, idx, val, w, s
                     k_row[j] = v
                     rising = rising and j > last
                     last = j
-                    if nxt[j] == -1:
-                        nxt[j] = head
-                        head = j
-                        length += 1
+                    head, length = link_first(nxt, j, head, length)
             start = out_ptr[i]
             n = 0
             for _ in range(length):
@@ -324,8 +315,6 @@ def _gram_add_fill(a_ptr, a_idx, a_val, t_ptr, t_idx, t_val, ptr, idx, val, w, s
 def _gram_added(a, t_ptr, t_idx, t_val, ptr, idx, val, w, m, scale):
     """a + scale K with the bits of csr_add(a, K, scale) (solvers/sparse.py), without forming
     K: half the passes over memory of the two steps."""
-    from ..solvers.sparse import csr_add, index_dtype, sorted_rows
-
     blocks = _blocks(m)
     a_ptr, a_idx = a.indptr, a.indices
     counts = _union_counts(a_ptr, a_idx, t_ptr, t_idx, ptr, idx, m, blocks)
@@ -344,12 +333,8 @@ def _gram_added(a, t_ptr, t_idx, t_val, ptr, idx, val, w, m, scale):
     if kept.sum() == out_ptr[-1]:  # nothing summed to zero: no gaps to close
         out = sp.csr_matrix((out_val, out_idx, out_ptr.astype(index)), shape=(m, m))
     else:
-        new_ptr = np.zeros(m + 1, dtype=np.int64)
-        np.cumsum(kept, out=new_ptr[1:])
-        keep = np.repeat(out_ptr[:-1], kept) + (np.arange(new_ptr[-1])
-                                                 - np.repeat(new_ptr[:-1], kept))
-        out = sp.csr_matrix((out_val[keep], out_idx[keep], new_ptr.astype(index)),
-                            shape=(m, m))
+        ptr_, idx_, val_ = close_gaps(out_ptr[:-1], kept, out_idx, out_val, index)
+        out = sp.csr_matrix((val_, idx_, ptr_), shape=(m, m))
     out.has_sorted_indices = False
     return out
 

@@ -18,8 +18,20 @@ import numpy as np
 import scipy.sparse as sp
 
 
-def _blocks(m: int) -> int:
+def row_blocks(m: int) -> int:
+    """Row blocks of a row-by-row kernel, each with its own scratch arrays: a few per thread
+    (the result does not depend on the count: each row is summed in its own fixed order)."""
     return max(1, min(m, 4 * nb.get_num_threads()))
+
+
+@nb.njit(inline="always", cache=True)
+def link_first(nxt, j, head, length):
+    """scipy's order for a row: column j, seen for the first time in the row (nxt[j] == -1),
+    goes to the front of the row's linked list; returns (head, length) after it."""
+    if nxt[j] != -1:
+        return head, length
+    nxt[j] = head
+    return np.int64(j), length + 1
 
 
 @nb.njit(cache=True)
@@ -66,19 +78,11 @@ def _add_rows(a_ptr, a_idx, a_val, b_ptr, b_idx, b_val, scale, n_col, merge, blo
             head = -2
             length = 0
             for p in range(a_ptr[i], a_ptr[i + 1]):
-                j = a_idx[p]
-                a_row[j] += a_val[p]
-                if nxt[j] == -1:
-                    nxt[j] = head
-                    head = j
-                    length += 1
+                a_row[a_idx[p]] += a_val[p]
+                head, length = link_first(nxt, a_idx[p], head, length)
             for q in range(b_ptr[i], b_ptr[i + 1]):
-                j = b_idx[q]
-                b_row[j] += scale * b_val[q]
-                if nxt[j] == -1:
-                    nxt[j] = head
-                    head = j
-                    length += 1
+                b_row[b_idx[q]] += scale * b_val[q]
+                head, length = link_first(nxt, b_idx[q], head, length)
             for _ in range(length):
                 v = a_row[head] + b_row[head]
                 if v != 0.0:
@@ -94,12 +98,23 @@ def _add_rows(a_ptr, a_idx, a_val, b_ptr, b_idx, b_val, scale, n_col, merge, blo
 
 
 @nb.njit(parallel=True, cache=True)
-def _compact(a_ptr, b_ptr, out_idx, out_val, out_ptr, idx, val):
+def _compact(starts, loose_idx, loose_val, out_ptr, idx, val):
     for i in nb.prange(out_ptr.shape[0] - 1):
-        src = a_ptr[i] + b_ptr[i]
+        src = starts[i]
         for k in range(out_ptr[i + 1] - out_ptr[i]):
-            idx[out_ptr[i] + k] = out_idx[src + k]
-            val[out_ptr[i] + k] = out_val[src + k]
+            idx[out_ptr[i] + k] = loose_idx[src + k]
+            val[out_ptr[i] + k] = loose_val[src + k]
+
+
+def close_gaps(starts, kept, loose_idx, loose_val, index):
+    """CSR (indptr, indices, data) of rows written with room to spare: row i's ``kept[i]``
+    entries from ``starts[i]`` in the loose arrays, packed; indices and indptr of ``index``."""
+    out_ptr = np.zeros(len(kept) + 1, dtype=index)
+    np.cumsum(kept, out=out_ptr[1:])
+    idx = np.empty(out_ptr[-1], dtype=index)
+    val = np.empty(out_ptr[-1])
+    _compact(np.asarray(starts, np.int64), loose_idx, loose_val, out_ptr, idx, val)
+    return out_ptr, idx, val
 
 
 def index_dtype(room: int, n_col: int):
@@ -120,14 +135,10 @@ def csr_add(a: sp.csr_matrix, b: sp.csr_matrix, scale: float = 1.0) -> sp.csr_ma
     kept = np.zeros(m, dtype=np.int64)
     a_ptr, b_ptr = a.indptr.astype(np.int64), b.indptr.astype(np.int64)
     _add_rows(a_ptr, a.indices, a.data.astype(np.float64, copy=False), b_ptr, b.indices,
-              b.data.astype(np.float64, copy=False), float(scale), n_col, merge, _blocks(m), out_idx,
-              out_val, kept)
-    index = index_dtype(room, n_col)
-    out_ptr = np.zeros(m + 1, dtype=index)
-    np.cumsum(kept, out=out_ptr[1:])
-    idx = np.empty(out_ptr[-1], dtype=index)
-    val = np.empty(out_ptr[-1])
-    _compact(a_ptr, b_ptr, out_idx, out_val, out_ptr, idx, val)
+              b.data.astype(np.float64, copy=False), float(scale), n_col, merge, row_blocks(m),
+              out_idx, out_val, kept)
+    out_ptr, idx, val = close_gaps(a_ptr[:-1] + b_ptr[:-1], kept, out_idx, out_val,
+                                   index_dtype(room, n_col))
     out = sp.csr_matrix((val, idx, out_ptr), shape=a.shape)
     out.has_sorted_indices = merge
     return out
