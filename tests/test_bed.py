@@ -4,11 +4,13 @@ numbers, and blocks on a 2D chute that slide at g (sin(theta) - cos(theta) tan(d
 import numpy as np
 import pytest
 
+from snowmps.cases.periodic import slope_layer
 from snowmps.cases.slope import snow_block
 from snowmps.physics.bed import (bed_load, bed_rows, friction_deceleration, friction_rate,
                                  slip_gap)
 from snowmps.physics.rheology import Rheology
 from snowmps.simulation import Simulation
+from snowmps.stages import viscous
 from snowmps.state import Kind
 
 G = 9.81
@@ -96,3 +98,28 @@ def test_normal_wall_forces_take_the_lattice_drag_off_particle_walls():
     rough = _block("particles", 34.0, None, rheology=water, wall_forces="lattice")[0]
     assert 0.92 * free_fall < smooth < 1.01 * free_fall
     assert rough < 0.85 * smooth
+
+
+def _sheet_creep(walls, slope=16.0, layers=3, l0=0.01, end_time=0.3):
+    """Mean speed along the slope (m/s) at the end of a run of the snow above the bed row of
+    a sheet periodic along a 2D slope, on a Coulomb bed with delta = phi = 24 deg."""
+    rh = Rheology("bingham", adhesive_force=0.0, friction_angle_deg=24.0,
+                  normal_stress="overburden", bed_friction="coulomb")
+    case = slope_layer(dim=2, spacing=l0, depth=layers * l0, slope_deg=slope, viscosity=0.012,
+                       end_time=end_time, rheology=rh, wall_model=walls)
+    sim = Simulation(case, None, progress=False, output_interval=end_time)
+    sim.run()
+    s = sim.state
+    above = (s.kind == Kind.MOVING) & (s.position[:, 2] > l0)
+    return float(s.velocity[above, 0].mean())
+
+
+@pytest.mark.parametrize("walls", ["surface", "particles"])
+def test_snow_above_a_stuck_bed_row_rests_with_it(walls, monkeypatch):
+    """The stick passes (physics/bed.py, "Stick and slip"): on 16 deg the bed row sticks and
+    the layers above rest on it (measured: 3e-5 m/s, the regularised law's creep). Without
+    them the bed row, pulled along within the solve and stopped only after it, let the
+    layers above slide over it at a steady 4 mm/s."""
+    assert abs(_sheet_creep(walls)) < 3e-4
+    monkeypatch.setattr(viscous, "STICK_PASSES", 0)
+    assert _sheet_creep(walls) > 2e-3

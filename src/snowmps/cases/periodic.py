@@ -82,12 +82,18 @@ def bingham_poiseuille(dim: int = 2, spacing: float = 0.005, half_width: float =
 def slope_layer(dim: int = 2, spacing: float = 0.005, depth: float = 0.05,
                 slope_deg: float = 30.0, density: float = 200.0, viscosity: float = 2.0,
                 adhesive_force: float = 0.0, friction_angle_deg: float = 24.0,
-                end_time: float = 1.0, rheology: str = "bingham",
+                end_time: float = 1.0, rheology: str | Rheology = "bingham",
                 **model_options) -> Case:
-    """A snow layer ``depth`` m deep on an infinite slope, periodic along the slope."""
+    """A snow layer ``depth`` m deep on an infinite slope, periodic along the slope.
+    ``rheology``: a law's name (with ``adhesive_force`` and ``friction_angle_deg``) or a
+    :class:`Rheology` with its own parameters (as :func:`snowmps.cases.slope.snow_block`)."""
     h = snap(depth, spacing, "depth")
     length = PERIOD_CELLS * spacing
     kw = dict(model_options)
+    if isinstance(rheology, Rheology):
+        kw["rheology"], rheology = rheology, rheology.name
+        adhesive_force = kw["rheology"].adhesive_force  # recorded in the parameters
+        friction_angle_deg = kw["rheology"].friction_angle_deg
     y_len = _periodic_box(kw, dim, length)
     kw.setdefault("rheology", Rheology(rheology, adhesive_force=adhesive_force,
                                        friction_angle_deg=friction_angle_deg))

@@ -43,6 +43,19 @@ a plane: a bed particle slower than what is left stops, a faster one loses that 
 (:func:`spend_friction`). For a lone particle the two together are the exact backward-Euler
 Coulomb step, u_new = u - min(|u|, tan(delta) sigma_b dt / (rho l0)) u / |u|.
 
+**Stick and slip.** The bed rows are solved together with the snow above them, and a lagged
+drag holds a row only partly within the solve: the row moves with the snow that pulls it,
+and its left-over impulse then stops it after the solve, when the snow above has already
+seen it moving. Measured on a sheet 3 layers thick, periodic along a 16 deg slope (delta =
+phi = 24 deg, surface walls): the layers above slid over the stopped bed row at a steady
+4 mm/s, resisted by 0.65 tau0 instead of the yield stress, because within the solve the bed
+row moved at 0.35 of their speed. So the step makes the stick-slip decision of a Coulomb
+contact for the coupled system (an active set): after the first solve, the bed rows that
+their friction can stop (:func:`stuck_rows`) are held by the drag of a row at rest,
+tan(delta) sigma_b / (rho u_reg), and the system is solved again; a held row that the snow
+pulls faster than u_reg, so harder than tan(delta) sigma_b, slips for the rest of the step
+(:func:`holds`). At most :data:`STICK_PASSES` extra solves; the matrix is assembled once.
+
 The friction opposes the particle's whole velocity; a bed particle's velocity normal to the
 bed is the pressure's (no penetration) and about zero. Erodible snow under the avalanche
 keeps the yield stress: bed rows are those within l0 of a wall.
@@ -53,6 +66,7 @@ from __future__ import annotations
 import numpy as np
 
 BED_FRICTIONS = ("yield", "coulomb")
+STICK_PASSES = 3  # solves after the first one for the stick-slip decision (docstring)
 
 
 def bed_rows(moving: np.ndarray, gap: np.ndarray, spacing: float) -> np.ndarray:
@@ -93,3 +107,17 @@ def spend_friction(velocity, bed, drag_rate, deceleration, dt: float) -> np.ndar
     keep = np.where(speed > left, 1.0 - left / np.maximum(speed, 1e-300), 0.0)
     out[rows] = u * keep[:, None]
     return out
+
+
+def stuck_rows(velocity, bed, drag_rate, deceleration, dt: float) -> np.ndarray:
+    """The bed rows that :func:`spend_friction` would stop: speed at most what the friction's
+    impulse leaves after the drag ``drag_rate`` of the solve."""
+    speed = np.linalg.norm(velocity, axis=1)
+    left = np.maximum(deceleration * dt - drag_rate * speed * dt, 0.0)
+    return bed & (speed <= left)
+
+
+def holds(velocity, spacing: float, stress_growth: float) -> np.ndarray:
+    """Whether the drag of a row at rest, k = tan(delta) sigma_b / (rho u_reg), holds a row
+    with at most its friction: speed at most u_reg = l0 / m (:func:`friction_rate`)."""
+    return np.linalg.norm(velocity, axis=1) <= spacing / stress_growth

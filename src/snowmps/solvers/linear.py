@@ -47,6 +47,13 @@ class SolveInfo:
     rebuilt: bool
 
 
+def add_solves(a: SolveInfo, b: SolveInfo) -> SolveInfo:
+    """Two solves as one: iterations and seconds summed, the larger residual kept."""
+    return SolveInfo(a.iterations + b.iterations, max(a.residual, b.residual),
+                     a.converged and b.converged, a.setup_seconds + b.setup_seconds,
+                     a.solve_seconds + b.solve_seconds, a.rebuilt or b.rebuilt)
+
+
 @nb.njit(parallel=True, cache=True)
 def _diagonal(a_ptr, a_idx, a_val):
     m = a_ptr.shape[0] - 1
@@ -232,12 +239,7 @@ class PressureSolver:
             x = np.empty_like(b, dtype=np.float64)
             for j in range(b.shape[1]):
                 x[:, j], info = self.solve(a, b[:, j], x0[:, j])
-                total = SolveInfo(total.iterations + info.iterations,
-                                  max(total.residual, info.residual),
-                                  total.converged and info.converged,
-                                  total.setup_seconds + info.setup_seconds,
-                                  total.solve_seconds + info.solve_seconds,
-                                  total.rebuilt or info.rebuilt)
+                total = add_solves(total, info)
             return x, total
         t0 = time.perf_counter()
         x, its, res = jacobi_cg_columns(a.indptr, a.indices, a.data,

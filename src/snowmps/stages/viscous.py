@@ -22,11 +22,13 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from ..physics.bed import friction_deceleration, friction_rate, spend_friction
+from ..physics.bed import STICK_PASSES, friction_deceleration, friction_rate, holds, \
+    spend_friction, stuck_rows
 from ..physics.overburden import coulomb_normal_stress
 from ..physics.stress import gradient_matrices, near_free_surface, stress_operator, \
     velocity_gradient
 from ..physics.viscosity import assemble_viscous, explicit_limit, predict_velocity
+from ..solvers.linear import add_solves
 from ..solvers.sparse import csr_add
 from ..walls.stamps import wall_part
 from .motion import advance
@@ -90,10 +92,13 @@ def viscous_solve(ctx) -> None:
         speed = np.linalg.norm(s.velocity, axis=1)
         friction = np.where(ctx.bed, friction_rate(deceleration, speed, model.spacing,
                                                    rh.stress_growth), 0.0)
-    u_new, ctx.viscous = implicit_viscous_velocity(s, model, ctx.work, ctx.nb, moving, eta,
-                                                   ctx.gap, ctx.dt, ctx.volume, ctx.wall_now,
-                                                   friction, ctx.slip_cut)
+    system = viscous_system(s, model, ctx.work, ctx.nb, moving, eta, ctx.gap, ctx.dt,
+                            ctx.volume, ctx.wall_now, ctx.slip_cut)
+    u_new, ctx.viscous = solve_viscous(s, model, ctx.work, system, ctx.dt, friction)
     if friction is not None:
+        u_new, friction, ctx.viscous = hold_stuck_rows(s, model, ctx.work, system, ctx.dt,
+                                                       ctx.bed, friction, deceleration, u_new,
+                                                       ctx.viscous)
         u_new = spend_friction(u_new, ctx.bed, friction, deceleration, ctx.dt)
     before = s.position
     s.position = advance(ctx, s.position, u_new - s.velocity)
@@ -118,8 +123,16 @@ def implicit_viscous_velocity(state, model, work, nb, moving, eta, gap, dt, volu
     ``wall``: the surface walls' sums (walls/stamps.py), None for particle walls;
     ``friction``: the Coulomb bed's drag rate k per particle (1/s; physics/bed.py), dt k on
     the diagonal; ``slip_cut``: the rows whose stencil a free-slip wall cuts (yield_operator)."""
-    a, rhs, rows = viscous_system(state, model, work, nb, moving, eta, gap, dt, volume, wall,
-                                  slip_cut)
+    system = viscous_system(state, model, work, nb, moving, eta, gap, dt, volume, wall,
+                            slip_cut)
+    return solve_viscous(state, model, work, system, dt, friction)
+
+
+def solve_viscous(state, model, work, system, dt, friction=None):
+    """Solve the backward-Euler system ``system`` = (A, rhs, rows) of :func:`viscous_system`,
+    with the Coulomb bed's drag rates ``friction`` (1/s per particle, or None) as dt k on the
+    diagonal. Returns (u, SolveInfo)."""
+    a, rhs, rows = system
     if friction is not None:
         a = csr_add(a, sp.diags(dt * friction[rows]).tocsr())
     u_star = state.velocity.copy()
@@ -128,6 +141,31 @@ def implicit_viscous_velocity(state, model, work, nb, moving, eta, gap, dt, volu
                                                  state.velocity[rows][:, components])
     u_star[np.ix_(rows, components)] = x
     return u_star, total
+
+
+def hold_stuck_rows(state, model, work, system, dt, bed, friction, deceleration, u_new, info):
+    """The Coulomb bed's stick passes (physics/bed.py, "Stick and slip"): the bed rows whose
+    friction can stop them (:func:`~snowmps.physics.bed.stuck_rows`) are solved again held by
+    the drag of a row at rest, so that the snow above them sees them at rest in the same
+    solve; a held row that the snow pulls harder than its friction can hold slips again.
+    At most :data:`~snowmps.physics.bed.STICK_PASSES` extra solves. Returns (u, the drag
+    rates used, SolveInfo of the solves summed)."""
+    at_rest = friction_rate(deceleration, np.zeros(len(friction)), model.spacing,
+                            model.rheology.stress_growth)
+    slipping = friction
+    held = np.zeros(len(friction), dtype=bool)
+    released = held.copy()  # held once and pulled free: they slip for the rest of the step
+    for _ in range(STICK_PASSES):
+        keeps = held & holds(u_new, model.spacing, model.rheology.stress_growth)
+        released |= held & ~keeps
+        now = keeps | (stuck_rows(u_new, bed, friction, deceleration, dt) & ~released)
+        if np.array_equal(now, held):
+            break
+        held = now
+        friction = np.where(held, at_rest, slipping)
+        u_new, more = solve_viscous(state, model, work, system, dt, friction)
+        info = add_solves(info, more)
+    return u_new, friction, info
 
 
 def viscous_system(state, model, work, nb, moving, eta, gap, dt, volume=None, wall=None,
