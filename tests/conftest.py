@@ -9,6 +9,19 @@ import pytest
 
 from snowmps.scenario.paths import package_data
 
+
+
+def pytest_configure(config):
+    """Under pytest-xdist (``addopts``: a worker per core) each worker runs numba on one thread:
+    two workers with two threads each on two cores ran the suite several times slower than one
+    process. The thread pool keeps its size, so a test may still ask for two
+    (test_multigrid's comparison of thread counts); results do not depend on the count."""
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        import numba
+
+        numba.set_num_threads(1)
+
+
 # the terrain inputs of the tests: the package's own (the shipped scenarios' AvaFrame track)
 # and the test-only cropped ISeeSnow tracks (tests/data/README.md)
 TERRAIN_ROOTS = (package_data() / "terrain", Path(__file__).parent / "data" / "terrain")

@@ -29,3 +29,35 @@ def test_two_runs_are_bitwise_identical():
     np.random.seed(3)
     _final_state()
     assert np.random.rand() == expected
+
+
+def test_viscous_cg_has_the_same_bits_on_one_thread_and_on_two():
+    """The Jacobi CG of the viscous step sums its dot products in fixed chunks
+    (solvers/linear._dot): a prange reduction split them by thread, and a run on one thread
+    (each pytest-xdist worker's) differed from a run on two from slope-runout's second step."""
+    import numba
+    import scipy.sparse as sp
+
+    from snowmps.solvers.linear import DOT_CHUNK, jacobi_cg_columns
+
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        import pytest
+
+        pytest.skip("numba has one thread here: nothing to compare")
+    m = 3 * DOT_CHUNK + 17  # several chunks and a short last one
+    rng = np.random.default_rng(7)
+    off = rng.uniform(-1.0, 0.0, m - 1)
+    a = sp.diags([off, 2.5 + rng.uniform(size=m), off], [-1, 0, 1], format="csr")
+    b = rng.normal(size=(3, m))
+    x0 = np.zeros_like(b)
+    threads = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        one = jacobi_cg_columns(a.indptr, a.indices, a.data, b, x0, 1e-10, 1000)
+        numba.set_num_threads(2)
+        two = jacobi_cg_columns(a.indptr, a.indices, a.data, b, x0, 1e-10, 1000)
+    finally:
+        numba.set_num_threads(threads)
+    assert np.array_equal(one[0], two[0]) and np.array_equal(one[1], two[1])
+    assert one[1].min() > 5  # it iterated
+    np.testing.assert_allclose(a @ one[0][0], b[0], atol=1e-8 * np.linalg.norm(b[0]))

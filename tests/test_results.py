@@ -14,11 +14,14 @@ from snowmps.scenario.terrain import read_dem
 
 @pytest.fixture(scope="module")
 def stopping_run(tmp_path_factory):
-    """The improved model on the 2D slope with runout (l0 = 2 cm, 1.8 s): it deposits
-    (measured: 47 of its 50 particles from 1.7 s on, the kinetic energy 0.6 % of its peak at
-    1.7 s and 1e-7 at 2 s)."""
+    """The improved model on the 2D slope with runout (l0 = 2 cm, 2.2 s): it deposits
+    (measured: 47 of its 50 particles, the kinetic energy 2e-6 of its peak at 2.2 s). The
+    deposition's last particles are chaotic in the round-off: with the bits of 2026-12-24
+    (thread-count-independent dot products) a 1.8 s run still had 9 particles moving at
+    1.4 % of the peak's kinetic energy, a 2.0 s run 6.8e-5, where the earlier bits had it
+    at rest by 1.7 s; 2.2 s leaves a margin."""
     out = tmp_path_factory.mktemp("results") / "slope"
-    assert main(["run", "slope-runout", "--spacing", "0.02", "--end-time", "1.8", "--quiet",
+    assert main(["run", "slope-runout", "--spacing", "0.02", "--end-time", "2.2", "--quiet",
                  "--out", str(out)]) == 0
     return out
 
@@ -109,8 +112,8 @@ def test_compare_overlays_runs_and_animation_is_a_gif(stopping_run, tmp_path):
     from PIL import Image
 
     with Image.open(gif) as im:
-        # one per snapshot (every 0.1 s of 1.8 s: 19)
-        assert im.n_frames == len(list(stopping_run.glob("particles_*.vtu"))) == 19
+        # one per snapshot (every 0.1 s of 2.2 s: 23)
+        assert im.n_frames == len(list(stopping_run.glob("particles_*.vtu"))) == 23
 
 
 def test_report_loads_in_a_headless_browser_with_every_image(stopping_run, render):

@@ -6,8 +6,9 @@ and hashes the particles' positions and pressures (sorted by particle id) at the
 step count. ``--write`` stores the hashes in ``house_hashes.json`` beside this script; without
 it the script compares with the stored ones and exits 1 on any difference.
 
-The hashes depend on the machine's floating point and on the numba thread count (recorded in
-the file): compare on the machine and thread count that wrote them.
+The hashes depend on the machine's floating point; since 2026-12-24 (the viscous CG's dot
+products in fixed chunks, solvers/linear._dot) not on the numba thread count, which is still
+recorded in the file (measured: the eight cases bit-identical on one thread and on two).
 
     NUMBA_NUM_THREADS=2 python validation/house_hashes.py            # compare
     NUMBA_NUM_THREADS=2 python validation/house_hashes.py --write    # record anew

@@ -65,12 +65,27 @@ def _diagonal(a_ptr, a_idx, a_val):
     return d
 
 
+DOT_CHUNK = 4096  # entries per partial sum of _dot: fixed, so the bits do not follow the threads
+
+
 @nb.njit(parallel=True, cache=True)
 def _dot(a, b):
-    s = 0.0
-    for i in nb.prange(a.shape[0]):
-        s += a[i] * b[i]
-    return s
+    """a . b summed in chunks of DOT_CHUNK entries, then the chunks' sums in order: the same
+    bits whatever the number of threads (a prange reduction splits the sum by thread, and a
+    run on one thread then differed from one on two: the viscous CG's step length, then the
+    whole flow; measured on slope-runout from its second step)."""
+    n = a.shape[0]
+    chunks = (n + DOT_CHUNK - 1) // DOT_CHUNK
+    partial = np.zeros(chunks)
+    for c in nb.prange(chunks):
+        s = 0.0
+        for i in range(c * DOT_CHUNK, min(n, (c + 1) * DOT_CHUNK)):
+            s += a[i] * b[i]
+        partial[c] = s
+    total = 0.0
+    for c in range(chunks):
+        total += partial[c]
+    return total
 
 
 @nb.njit(parallel=True, cache=True)
