@@ -115,23 +115,13 @@ def use_implicit(model, dt: float, eta: np.ndarray, moving: np.ndarray) -> bool:
                                model.time.diffusion_number)
 
 
-def implicit_viscous_velocity(state, model, work, nb, moving, eta, gap, dt, volume=None,
-                              wall=None, friction=None, slip_cut=None):
-    """Backward-Euler viscous step on the projected velocity (no body force: gravity went in
-    before the projection): one SPD system, solved for the velocity components at once
-    (PressureSolver.solve_columns) with the current velocity as the first guess. Returns (u, SolveInfo summed over components).
-    ``wall``: the surface walls' sums (walls/stamps.py), None for particle walls;
-    ``friction``: the Coulomb bed's drag rate k per particle (1/s; physics/bed.py), dt k on
-    the diagonal; ``slip_cut``: the rows whose stencil a free-slip wall cuts (yield_operator)."""
-    system = viscous_system(state, model, work, nb, moving, eta, gap, dt, volume, wall,
-                            slip_cut)
-    return solve_viscous(state, model, work, system, dt, friction)
-
-
 def solve_viscous(state, model, work, system, dt, friction=None):
-    """Solve the backward-Euler system ``system`` = (A, rhs, rows) of :func:`viscous_system`,
-    with the Coulomb bed's drag rates ``friction`` (1/s per particle, or None) as dt k on the
-    diagonal. Returns (u, SolveInfo)."""
+    """The backward-Euler viscous step on the projected velocity (no body force: gravity went
+    in before the projection): the SPD system ``system`` = (A, rhs, rows) of
+    :func:`viscous_system`, solved for the velocity components at once
+    (PressureSolver.solve_columns) with the current velocity as the first guess; the Coulomb
+    bed's drag rates ``friction`` (k per particle, 1/s; physics/bed.py) as dt k on the
+    diagonal. Returns (u, SolveInfo summed over the components)."""
     a, rhs, rows = system
     if friction is not None:
         a = csr_add(a, sp.diags(dt * friction[rows]).tocsr())
