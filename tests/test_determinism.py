@@ -1,9 +1,13 @@
 """The same input gives the same output, bit for bit (needed for restart comparisons)."""
 
+import numba
 import numpy as np
+import pytest
+import scipy.sparse as sp
 
 from snowmps.cases.tanks import dam_break
 from snowmps.simulation import Simulation
+from snowmps.solvers.linear import DOT_CHUNK, jacobi_cg_columns
 
 
 def _final_state():
@@ -35,14 +39,7 @@ def test_viscous_cg_has_the_same_bits_on_one_thread_and_on_two():
     """The Jacobi CG of the viscous step sums its dot products in fixed chunks
     (solvers/linear._dot): a prange reduction split them by thread, and a run on one thread
     (each pytest-xdist worker's) differed from a run on two from slope-runout's second step."""
-    import numba
-    import scipy.sparse as sp
-
-    from snowmps.solvers.linear import DOT_CHUNK, jacobi_cg_columns
-
     if numba.config.NUMBA_NUM_THREADS < 2:
-        import pytest
-
         pytest.skip("numba has one thread here: nothing to compare")
     m = 3 * DOT_CHUNK + 17  # several chunks and a short last one
     rng = np.random.default_rng(7)

@@ -89,10 +89,15 @@ def friction_deceleration(load, tan_delta: float, density: float, spacing: float
     return tan_delta * load / (density * spacing)
 
 
+def regularising_speed(spacing: float, stress_growth: float) -> float:
+    """u_reg = l0 / m (m/s): below it the friction is a drag that vanishes with the speed."""
+    return spacing / stress_growth
+
+
 def friction_rate(deceleration, speed, spacing: float, stress_growth: float) -> np.ndarray:
-    """k (1/s) of the implicit drag k u: tan(delta) sigma_b / (rho l0 max(|u|, l0 / m)), from
+    """k (1/s) of the implicit drag k u: tan(delta) sigma_b / (rho l0 max(|u|, u_reg)), from
     ``deceleration`` = :func:`friction_deceleration`."""
-    return deceleration / np.maximum(speed, spacing / stress_growth)
+    return deceleration / np.maximum(speed, regularising_speed(spacing, stress_growth))
 
 
 def spend_friction(velocity, bed, drag_rate, deceleration, dt: float) -> np.ndarray:
@@ -119,5 +124,5 @@ def stuck_rows(velocity, bed, drag_rate, deceleration, dt: float) -> np.ndarray:
 
 def holds(velocity, spacing: float, stress_growth: float) -> np.ndarray:
     """Whether the drag of a row at rest, k = tan(delta) sigma_b / (rho u_reg), holds a row
-    with at most its friction: speed at most u_reg = l0 / m (:func:`friction_rate`)."""
-    return np.linalg.norm(velocity, axis=1) <= spacing / stress_growth
+    with at most its friction: speed at most u_reg (:func:`regularising_speed`)."""
+    return np.linalg.norm(velocity, axis=1) <= regularising_speed(spacing, stress_growth)
