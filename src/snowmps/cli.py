@@ -16,7 +16,7 @@ from .usage import UsageError, check_writable, non_negative, positive
 
 VALIDATIONS = ("hydrostatic-2d", "hydrostatic-3d", "dam-break-2d", "dam-break-3d",
                "bingham-poiseuille", "coulomb-slope", "stopping", "erosion-threshold",
-               "sliding-block-2d", "sliding-block-3d")
+               "sliding-block-2d", "sliding-block-3d", "lab-obstacles")
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -51,6 +51,9 @@ def _parser() -> argparse.ArgumentParser:
     v.add_argument("--spacing", type=positive("--spacing"),
                    help="particle spacing l0 (m); default: the standard resolution")
     v.add_argument("--out", type=Path, help="output folder (default validation/output/NAME)")
+    v.add_argument("--only", action="append", metavar="SCENARIO",
+                   help="lab-obstacles only: run just this scenario (repeatable), then "
+                        "check what has finished; the long runs can so be made one at a time")
     v.add_argument("--quiet", action="store_true", help="no progress bar")
 
     rs = sub.add_parser("resume", help="continue a run from its last checkpoint")
@@ -208,13 +211,19 @@ def _finish(sim, out, args) -> int:
 
 def _validate(args) -> int:
     from .validate import (bingham_poiseuille, coulomb_slope, dam_break, erosion_threshold,
-                           hydrostatic, sliding_block, stopping)
+                           hydrostatic, lab_obstacles, sliding_block, stopping)
 
     modules = {"hydrostatic": hydrostatic, "dam-break": dam_break,
                "bingham-poiseuille": bingham_poiseuille, "coulomb-slope": coulomb_slope,
                "stopping": stopping, "erosion-threshold": erosion_threshold,
-               "sliding-block": sliding_block}
-    if args.name in modules:
+               "sliding-block": sliding_block, "lab-obstacles": lab_obstacles}
+    if args.only and args.name != "lab-obstacles":
+        print(f"snowmps: --only applies to lab-obstacles, not to {args.name}", file=sys.stderr)
+        return 2
+    options = dict(only=args.only) if args.only else {}
+    if args.name == "lab-obstacles":
+        kind, dim = args.name, 3
+    elif args.name in modules:
         kind, dim = args.name, 2
     else:
         kind, dim = args.name.rsplit("-", 1)
@@ -224,7 +233,8 @@ def _validate(args) -> int:
     from .simulation import SimulationError
 
     try:
-        result = modules[kind].run(dim, out, spacing=args.spacing, progress=not args.quiet)
+        result = modules[kind].run(dim, out, spacing=args.spacing, progress=not args.quiet,
+                                   **options)
     except SimulationError as e:  # the run itself failed: still one JSON line, and a failure
         print(json.dumps({"name": args.name, "passed": False, "errors": None,
                           "error": f"run failed: {e}"}))

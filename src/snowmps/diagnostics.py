@@ -117,8 +117,7 @@ def obstacle_retention(state: ParticleState, n_obstacles: int, direction, partic
     from the tagged particles.
     """
     d = np.asarray(direction, float)
-    snow = avalanche_snow(state)
-    s_snow = state.position[snow] @ d
+    s_snow = state.position[avalanche_snow(state)] @ d
     out = []
     for k in range(n_obstacles):
         if extents is not None:  # surface walls: the obstacle's bodies
@@ -127,11 +126,17 @@ def obstacle_retention(state: ParticleState, n_obstacles: int, direction, partic
             s_obs = state.position[state.tag == k] @ d
             face, back = (float(s_obs.min()), float(s_obs.max())) if len(s_obs) else (np.nan,
                                                                                       np.nan)
-        if not np.isfinite(face):
-            out.append(dict(face_m=np.nan, retained_mass_kg=0.0, passed_mass_kg=0.0))
-            continue
-        retained = int(((s_snow >= toe) & (s_snow < face)).sum())
-        passed = int((s_snow > back).sum())
-        out.append(dict(face_m=face, retained_mass_kg=retained * particle_mass,
-                        passed_mass_kg=passed * particle_mass))
+        out.append(retention_masses(s_snow, face, back, toe, particle_mass))
     return out
+
+
+def retention_masses(s_snow: np.ndarray, face: float, back: float, toe: float,
+                     particle_mass: float) -> dict:
+    """Retained and passed snow of one obstacle spanning [face, back] along the flow, from
+    the avalanche snow's coordinates ``s_snow`` along it (:func:`obstacle_retention`)."""
+    if not np.isfinite(face):
+        return dict(face_m=np.nan, retained_mass_kg=0.0, passed_mass_kg=0.0)
+    retained = int(((s_snow >= toe) & (s_snow < face)).sum())
+    passed = int((s_snow > back).sum())
+    return dict(face_m=face, retained_mass_kg=retained * particle_mass,
+                passed_mass_kg=passed * particle_mass)

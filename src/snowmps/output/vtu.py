@@ -75,3 +75,14 @@ def write_surface(path: Path, triangles: np.ndarray, tags: np.ndarray) -> None:
             f"{fmt(tags)}</DataArray></CellData>\n"
             "</Piece>\n</PolyData>\n</VTKFile>\n")
     write_text(path, text)
+
+
+def read_surface(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """Triangles (n, 3, 3) and tags of a file written by :func:`write_surface`."""
+    import re
+
+    text = Path(path).read_text()
+    arrays = re.findall(r"<DataArray[^>]*>([^<]*)</DataArray>", text)
+    points = np.array(arrays[0].split(), float).reshape(-1, 3, 3)
+    tags = np.array(arrays[-1].split(), int)
+    return points, tags

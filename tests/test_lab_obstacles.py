@@ -1,0 +1,107 @@
+"""The lab-obstacles validation's measurements (validate/lab_obstacles.py): what it reads back
+from a run folder agrees with what the run counted itself, and its statements are the
+paper's as numbers."""
+
+import json
+import tomllib
+
+import numpy as np
+import pytest
+
+from snowmps.cli import main
+from snowmps.output.vtu import read_surface, write_surface
+from snowmps.scenario import scenario_path
+from snowmps.scenario.build import build_case
+from snowmps.scenario.load import parse_scenario
+from snowmps.simulation import Simulation
+from snowmps.validate import lab_obstacles as lab
+
+
+def _short_stakes_run(folder, walls):
+    """lab-stakes-0.02 on a 0.6 m slope at l0 = 4 cm: the snow is at the stakes within 0.5 s."""
+    d = tomllib.loads(scenario_path("lab-stakes-0.02").read_text())
+    d.update(spacing_m=0.04, end_time_s=0.8)
+    d["terrain"].update(slope_length_m=0.6, runout_length_m=0.5)
+    d["obstacles"][0]["position_x_m"] = 0.74
+    d["numerics"]["walls"] = walls
+    case = build_case(parse_scenario(d), scenario_path("lab-stakes-0.02").parent)
+    Simulation(case, folder, progress=False).run()
+    return json.loads((folder / "summary.json").read_text())
+
+
+@pytest.mark.parametrize("walls", ["particles", "surface"])
+def test_retention_read_from_the_snapshots_is_the_runs_own_count(tmp_path, walls):
+    summary = _short_stakes_run(tmp_path, walls)
+    o = lab.analyse(tmp_path)
+    own = summary["obstacles"]["stakes"]
+    b = o["obstacles"]["stakes"]
+    assert b["face_m"] == pytest.approx(own["face_m"], abs=1e-9)
+    times, retained = o["retention"]
+    assert times[-1] == pytest.approx(0.8, abs=1e-6)
+    assert retained[-1, 0] == pytest.approx(own["retained_mass_kg"], rel=1e-12)
+    assert own["retained_mass_kg"] > 0.1 * o["release_kg"]  # the snow reached the stakes
+    assert b["peak_force_N"] == pytest.approx(own["peak_force_N"], rel=1e-9)
+    assert b["peak_force_N"] > 0
+    # the run ended at 0.8 s, not at rest: the 1-5 s values are unmeasured, not zero
+    assert np.isnan(b["at"][1.0]["retained_kg"])
+    assert o["rest_time_s"] is None
+    assert o["release_kg"] == pytest.approx(summary["mass_balance"]["initial_moving"]
+                                            * summary["mass_balance"]["particle_mass_kg"])
+
+
+def test_rest_time_is_where_the_energy_stays_below_the_fraction():
+    t = np.arange(10.0)
+    ke = np.array([0, 5, 10, 4, 0.001, 0.02, 0.005, 0.001, 0.0, 0.0])
+    assert lab.at_rest_from(t, ke, 1e-3) == 6.0  # 0.02 at t = 5 is above 0.1 % of 10
+    assert lab.at_rest_from(t, ke, 1e-2) == 3.0 + 1.0
+    assert lab.at_rest_from(t, np.r_[ke[:-1], 1.0], 1e-3) is None
+
+
+def _outcome(name, retained, runout=5.0, peak=None, face=4.6):
+    at = {t: dict(retained_kg=r, retained_fraction=r / 2.0, passed_kg=0.0)
+          for t, r in zip(lab.TIMES, retained)}
+    obstacle = "board" if "board" in name else "stakes"
+    return dict(runout_m=runout, rest_time_s=None, obstacle_names=[obstacle],
+                obstacles={obstacle: dict(at=at, face_m=face, retained_peak_kg=peak
+                                          or max(retained), retained_peak_time_s=2.0)})
+
+
+def test_statements_hold_and_fail_at_their_bounds():
+    good = {"lab-stakes-0.02": _outcome("s2", [0.5, 0.9, 1.0, 1.0, 1.0]),
+            "lab-stakes-0.04": _outcome("s4", [0.1, 0.3, 0.2, 0.19, 0.19]),
+            "lab-notched-board": _outcome("board", [0.5, 1.0, 0.9, 0.85, 0.9])}
+    errors, _, passed = lab.statements(good)
+    assert errors["stakes_retained_ratio_2s"] == pytest.approx(3.0)
+    assert errors["stakes_0_04_retained_fraction_5s"] == pytest.approx(0.095)
+    assert errors["board_retained_5s_over_peak"] == pytest.approx(0.9)
+    assert passed
+    for name, retained, kw in [("lab-stakes-0.04", [0.1, 0.31, 0.2, 0.19, 0.19], {}),  # ratio
+                               ("lab-stakes-0.04", [0.1, 0.3, 0.2, 0.2, 0.21], {}),  # > 10 %
+                               ("lab-stakes-0.04", [0, 0.3, 0.2, 0.19, 0.19],
+                                dict(runout=4.5)),  # never reached the stakes
+                               ("lab-notched-board", [0.5, 1.0, 0.9, 0.9, 0.91], {})]:
+        bad = dict(good, **{name: _outcome(name, retained, **kw)})
+        assert not lab.statements(bad)[2], (name, retained, kw)
+    # the 0.04 m stakes holding nothing at 2 s: the ratio is infinite, the statement holds
+    none = dict(good, **{"lab-stakes-0.04": _outcome("s4", [0, 0, 0.1, 0.1, 0.1])})
+    assert lab.statements(none)[0]["stakes_retained_ratio_2s"] == np.inf
+    assert lab.statements(none)[2]
+    # a missing run: unmeasured, and the validation does not pass
+    errors, _, passed = lab.statements({k: v for k, v in good.items() if "board" not in k})
+    assert np.isnan(errors["board_retained_5s_over_peak"]) and not passed
+
+
+def test_surface_file_reads_back(tmp_path):
+    triangles = np.random.default_rng(1).random((5, 3, 3))
+    tags = np.array([-1, 0, 0, 2, -1])
+    write_surface(tmp_path / "w.vtp", triangles, tags)
+    back, back_tags = read_surface(tmp_path / "w.vtp")
+    assert np.allclose(back, triangles, rtol=1e-8) and (back_tags == tags).all()
+
+
+def test_only_is_checked(capsys, tmp_path):
+    out = ["--out", str(tmp_path), "--quiet"]
+    assert main(["validate", "stopping", "--only", "lab-stakes-0.02", *out]) == 2
+    assert "--only applies to lab-obstacles" in capsys.readouterr().err
+    assert main(["validate", "lab-obstacles", "--only", "lab-stakes", *out]) == 2
+    assert "unknown scenario 'lab-stakes'" in capsys.readouterr().err
