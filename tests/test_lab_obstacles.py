@@ -12,7 +12,7 @@ from snowmps.cli import main
 from snowmps.output.vtu import read_surface, write_surface
 from snowmps.scenario import scenario_path
 from snowmps.scenario.build import build_case
-from snowmps.scenario.load import parse_scenario
+from snowmps.scenario.load import load_scenario, parse_scenario
 from snowmps.simulation import Simulation
 from snowmps.validate import lab_obstacles as lab
 
@@ -105,3 +105,17 @@ def test_only_is_checked(capsys, tmp_path):
     assert "--only applies to lab-obstacles" in capsys.readouterr().err
     assert main(["validate", "lab-obstacles", "--only", "lab-stakes", *out]) == 2
     assert "unknown scenario 'lab-stakes'" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("spacing, expected", [(0.04, 0.0), (0.02, 8 / 15), (0.01, 16 / 30)])
+def test_open_part_of_the_stake_row_as_the_lattice_makes_it(spacing, expected):
+    """0.02 m stakes 0.02 m apart (7 of them across 0.3 m, 0.53 open): at l0 = 4 cm every
+    column of the lattice holds a stake particle, a solid wall; from 2 cm on the gaps open."""
+    sc = load_scenario("lab-stakes-0.02")
+    case = build_case(parse_scenario({**sc.model_dump(mode="json", exclude_none=True),
+                                      "spacing_m": spacing}),
+                      scenario_path("lab-stakes-0.02").parent)
+    frame = dict(points=case.state.position, tag=case.state.tag)
+    stakes = sc.obstacles[0].model_dump()
+    assert lab.open_fraction_defined(stakes, 0.3) == pytest.approx(1 - 7 * 0.02 / 0.3)
+    assert lab.open_fraction_of_particles(frame, 0, spacing, 0.3, 0.1) == pytest.approx(expected)

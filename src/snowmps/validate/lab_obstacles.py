@@ -172,14 +172,23 @@ def analyse(folder: Path) -> dict:
                           dict(retained_kg=retained[i, k], retained_fraction=retained[i, k]
                                / release, passed_kg=passed[i, k]))
         peak = int(np.argmax(retained[:, k]))
+        defined = sc["obstacles"][k]
+        width = sc["terrain"]["width_m"]
+        opening = dict(open_fraction_defined=open_fraction_defined(defined, width),
+                       open_fraction_model=(open_fraction_defined(defined, width)
+                                            if sc["numerics"]["walls"] == "surface" else
+                                            open_fraction_of_particles(
+                                                frames[0][1], k, sc["spacing_m"], width,
+                                                defined["height_m"])))
         obstacles[name] = dict(face_m=extents[k][0], back_m=extents[k][1], at=by_time,
+                               **opening,
                                retained_peak_kg=retained[peak, k],
                                retained_peak_time_s=times[peak],
                                retained_end_kg=retained[-1, k], **forces[name])
     last = frames[-1][1]
     deposit = last["points"][last["snow"] & _avalanche(last)]
     return dict(folder=str(folder), scenario=sc["name"], spacing=sc["spacing_m"],
-                walls=sc["numerics"]["walls"], particles=summary["particles"],
+                walls=sc["numerics"]["walls"], snow_particles=mb["initial_moving"],
                 steps=summary["steps"], wall_seconds=summary["wall_seconds"],
                 release_kg=release, end_s=t_last, stopped=summary.get("stopped"),
                 rest_time_s=rest_time, runout_m=summary["results"]["runout_m"],
@@ -215,6 +224,32 @@ def _extents(folder: Path, walls: str, frame: dict, n: int) -> list[tuple[float,
     else:
         xs = [frame["points"][frame["tag"] == k, 0] for k in range(n)]
     return [(float(x.min()), float(x.max())) if x.size else (np.nan, np.nan) for x in xs]
+
+
+def open_fraction_defined(obstacle: dict, width: float) -> float:
+    """The open part of an obstacle's cross-section across the chute (y-z, up to its height)
+    as the scenario defines it: between the stakes, or the notches of a board."""
+    if obstacle["type"] == "stakes":
+        d = obstacle["diameter_m"]
+        n = int(np.floor((width - d) / (d + obstacle["gap_m"]))) + 1  # scenario/obstacles.py
+        return 1.0 - n * d / width
+    if obstacle["type"] == "board":
+        n = int(np.floor(width / obstacle["notch_spacing_m"]))
+        return n * obstacle["notch_width_m"] * obstacle["notch_depth_m"] / (
+            width * obstacle["height_m"])
+    return float("nan")
+
+
+def open_fraction_of_particles(frame: dict, tag: int, l0: float, width: float,
+                               height: float) -> float:
+    """The same for an obstacle of wall particles: the lattice's (y, z) cells of the
+    cross-section (centres at (i + 1/2) l0, scenario/obstacles.py) that none of its particles
+    fills. The stake row of 0.02 m gaps is a solid wall at l0 = 0.04 m (0 open)."""
+    p = frame["points"][frame["tag"] == tag]
+    cells = {(int(np.floor(y / l0)), int(np.floor(z / l0))) for y, z in p[:, 1:]
+             if z < height + 0.5 * l0}
+    total = int(np.ceil(width / l0 - 1e-9)) * int(np.ceil(height / l0 - 1e-9))
+    return 1.0 - len(cells) / total
 
 
 def _peak_forces(path: Path, names) -> dict:
@@ -287,13 +322,16 @@ def statements(outcomes: dict) -> tuple[dict, dict, bool]:
         stakes_0_04_retained_fraction_5s=f"< {FEW:g} of the release, the snow having reached "
                                          "the stakes",
         board_retained_5s_over_peak=f"<= {DRAINED:g} (drains from its peak)")
-    passed = bool(r02 > 0 and ratio >= SEVERAL and reached and f04 < FEW and drop <= DRAINED)
-    return errors, criteria, passed
+    holds = dict(stakes_ratio_holds=bool(r02 > 0 and ratio >= SEVERAL),
+                 stakes_0_04_few_holds=bool(reached and f04 < FEW),
+                 board_drains_holds=bool(drop <= DRAINED))
+    errors.update(holds)
+    return errors, criteria, all(holds.values())
 
 
-TABLE_HEADER = ["scenario", "l0_m", "walls", "particles", "steps", "wall_s", "end_s",
+TABLE_HEADER = ["scenario", "l0_m", "walls", "snow_particles", "steps", "wall_s", "end_s",
                 "stopped", "rest_time_s", "runout_m", "release_kg", "obstacle",
-                "peak_force_N", "peak_force_time_s", "peak_pressure_Pa",
+                "open_fraction_defined", "open_fraction_model", "peak_force_N", "peak_force_time_s", "peak_pressure_Pa",
                 *[f"retained_{t:g}s_kg" for t in TIMES],
                 *[f"retained_{t:g}s_fraction" for t in TIMES], "retained_peak_kg",
                 "retained_peak_time_s"]
@@ -302,14 +340,15 @@ TABLE_HEADER = ["scenario", "l0_m", "walls", "particles", "steps", "wall_s", "en
 def table_rows(outcomes: dict) -> list[list]:
     rows = []
     for name, o in outcomes.items():
-        head = [name, f"{o['spacing']:g}", o["walls"], o["particles"], o["steps"],
+        head = [name, f"{o['spacing']:g}", o["walls"], o["snow_particles"], o["steps"],
                 f"{o['wall_seconds']:.0f}", f"{o['end_s']:.4g}", o["stopped"] or "end time",
                 _g(o["rest_time_s"]), f"{o['runout_m']:.4g}", f"{o['release_kg']:.4g}"]
         if not o["obstacle_names"]:
             rows.append(head + ["none"] + [""] * (len(TABLE_HEADER) - len(head) - 1))
         for obstacle in o["obstacle_names"]:
             b = o["obstacles"][obstacle]
-            rows.append(head + [obstacle, f"{b['peak_force_N']:.4g}",
+            rows.append(head + [obstacle, _g(b["open_fraction_defined"]),
+                                _g(b["open_fraction_model"]), f"{b['peak_force_N']:.4g}",
                                 _g(b["peak_force_time_s"]), f"{b['peak_pressure_Pa']:.4g}",
                                 *[_g(b["at"][t]["retained_kg"]) for t in TIMES],
                                 *[_g(b["at"][t]["retained_fraction"]) for t in TIMES],
@@ -327,6 +366,8 @@ def _brief(o: dict) -> dict:
     return dict(runout_m=o["runout_m"], rest_time_s=o["rest_time_s"], end_s=o["end_s"],
                 stopped=o["stopped"], release_kg=o["release_kg"],
                 obstacles={n: {"peak_force_N": b["peak_force_N"],
+                               "open_fraction_defined": b["open_fraction_defined"],
+                               "open_fraction_model": b["open_fraction_model"],
                                "retained_fraction": {f"{t:g}": b["at"][t]["retained_fraction"]
                                                      for t in TIMES}}
                            for n, b in o["obstacles"].items()})
