@@ -272,10 +272,19 @@ def test_settings_outside_what_was_validated_are_named():
     assert line.startswith("the thinnest release is 5 particle layers thick (l0 = 0.02 m)")
     paper = build_case(load_scenario("lab-slope-only"))
     assert outside_validated(paper) == []
-    # the water surge runs at its validated Courant 0.025; at the engine's 0.2 it is named
+    # the water surge runs at its validated Courant 0.025, but at a/20 (validated: a/40); at
+    # the engine's 0.2 that is named too; still water (a full tank) is not a surge
     water = load_scenario("water-dam-break")
-    assert outside_validated(build_case(water)) == []
+    (line,) = outside_validated(build_case(water))
+    assert line.startswith("the water column is 20 particles wide (a = 0.2 m, l0 = 0.01 m)")
+    fine = water.model_copy(update={"spacing_m": 0.005})
+    assert outside_validated(build_case(fine)) == []
     fast = water.model_copy(update={"numerics": water.numerics.model_copy(
         update={"courant": 0.2})})
     assert [line.split(":")[0] for line in outside_validated(build_case(fast))] == [
-        "courant = 0.2"]
+        "courant = 0.2", "the water column is 20 particles wide (a = 0.2 m, l0 = 0.01 m)"]
+    assert outside_validated(build_case(load_scenario("water-hydrostatic"))) == []
+    from snowmps.cases import build
+
+    assert len(outside_validated(build("dam-break", dim=2, spacing=0.01))) == 1
+    assert outside_validated(build("dam-break", dim=2, spacing=0.005)) == []
