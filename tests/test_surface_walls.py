@@ -160,3 +160,21 @@ def test_sums_reused_at_the_same_positions_are_those_of_a_fresh_pass():
     np.testing.assert_array_equal(walls.sums(moved, every), fresh.sums(moved, every))
     walls.sums(moved, some)  # the last rows are now `some`: `every` needs a pass
     np.testing.assert_array_equal(walls.sums(moved, every), fresh.sums(moved, every))
+
+
+def test_a_stake_thinner_than_the_lattice_is_a_surface_but_no_particle_wall():
+    """0.02 m stakes at l0 = 3 cm miss every lattice point: as particles they are refused, as
+    surfaces they are the cylinders the scenario defines (and the run's force is on them)."""
+    from snowmps.scenario import ScenarioError, load_scenario
+    from snowmps.scenario.build import build_case
+    from snowmps.scenario.load import parse_scenario
+
+    data = load_scenario("lab-stakes-0.02").model_dump(mode="json", exclude_none=True)
+    data["spacing_m"] = 0.03
+    with pytest.raises(ScenarioError, match=r"obstacles\.0 \(stakes\): smaller than one"):
+        build_case(parse_scenario(data))
+    data["numerics"]["walls"] = "surface"
+    case = build_case(parse_scenario(data))
+    stakes = [b for b in case.walls.bodies if b.tag == 0]
+    assert len(stakes) == 7  # 0.02 m stakes 0.02 m apart across 0.3 m
+    assert case.walls.extent(0, [1.0, 0.0, 0.0]) == pytest.approx((4.61, 4.63))

@@ -148,7 +148,7 @@ def _build_chute_case(sc: Scenario, base_dir: Path | None) -> Case:
                                     f"{o.position_x_m:g} m must be on the runout, in "
                                     f"[{x1:.4g}, {x_end:.4g}) m")
             p, kd, dp = BUILDERS[o.type](o, width, l0, dim, inner)
-        if len(p) == 0:
+        if len(p) == 0 and model.walls.wall_model != "surface":  # a surface is exact
             raise ScenarioError(f"obstacles.{k} ({o.name}): smaller than one particle spacing "
                                 f"({l0} m); make it larger or the spacing finer")
         parts.append((p, kd, dp, np.full(len(p), k, np.int16)))
