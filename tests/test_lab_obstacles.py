@@ -57,13 +57,12 @@ def test_rest_time_is_where_the_energy_stays_below_the_fraction():
     assert lab.at_rest_from(t, np.r_[ke[:-1], 1.0], 1e-3) is None
 
 
-def _outcome(name, retained, runout=5.0, peak=None, face=4.6):
-    at = {t: dict(retained_kg=r, retained_fraction=r / 2.0, passed_kg=0.0)
-          for t, r in zip(lab.TIMES, retained)}
+def _outcome(name, held, runout=5.0, face=4.6):
+    at = {t: dict(held_kg=h, held_fraction=h / 2.0) for t, h in zip(lab.TIMES, held)}
     obstacle = "board" if "board" in name else "stakes"
     return dict(runout_m=runout, rest_time_s=None, obstacle_names=[obstacle],
-                obstacles={obstacle: dict(at=at, face_m=face, retained_peak_kg=peak
-                                          or max(retained), retained_peak_time_s=2.0)})
+                obstacles={obstacle: dict(at=at, face_m=face, held_peak_kg=max(held),
+                                          held_peak_time_s=2.0)})
 
 
 def test_statements_hold_and_fail_at_their_bounds():
@@ -71,24 +70,55 @@ def test_statements_hold_and_fail_at_their_bounds():
             "lab-stakes-0.04": _outcome("s4", [0.1, 0.3, 0.2, 0.19, 0.19]),
             "lab-notched-board": _outcome("board", [0.5, 1.0, 0.9, 0.85, 0.9])}
     errors, _, passed = lab.statements(good)
-    assert errors["stakes_retained_ratio_2s"] == pytest.approx(3.0)
-    assert errors["stakes_0_04_retained_fraction_5s"] == pytest.approx(0.095)
-    assert errors["board_retained_5s_over_peak"] == pytest.approx(0.9)
+    assert errors["stakes_held_ratio_2s"] == pytest.approx(3.0)
+    assert errors["stakes_0_04_held_fraction_5s"] == pytest.approx(0.095)
+    assert errors["board_held_5s_over_peak"] == pytest.approx(0.9)
     assert passed
-    for name, retained, kw in [("lab-stakes-0.04", [0.1, 0.31, 0.2, 0.19, 0.19], {}),  # ratio
-                               ("lab-stakes-0.04", [0.1, 0.3, 0.2, 0.2, 0.21], {}),  # > 10 %
-                               ("lab-stakes-0.04", [0, 0.3, 0.2, 0.19, 0.19],
-                                dict(runout=4.5)),  # never reached the stakes
-                               ("lab-notched-board", [0.5, 1.0, 0.9, 0.9, 0.91], {})]:
-        bad = dict(good, **{name: _outcome(name, retained, **kw)})
-        assert not lab.statements(bad)[2], (name, retained, kw)
+    for name, held, kw in [("lab-stakes-0.04", [0.1, 0.31, 0.2, 0.19, 0.19], {}),  # ratio
+                           ("lab-stakes-0.04", [0.1, 0.3, 0.2, 0.2, 0.21], {}),  # > 10 %
+                           ("lab-stakes-0.04", [0, 0.3, 0.2, 0.19, 0.19],
+                            dict(runout=4.5)),  # never reached the stakes
+                           ("lab-notched-board", [0.5, 1.0, 0.9, 0.9, 0.91], {})]:
+        bad = dict(good, **{name: _outcome(name, held, **kw)})
+        assert not lab.statements(bad)[2], (name, held, kw)
     # the 0.04 m stakes holding nothing at 2 s: the ratio is infinite, the statement holds
     none = dict(good, **{"lab-stakes-0.04": _outcome("s4", [0, 0, 0.1, 0.1, 0.1])})
-    assert lab.statements(none)[0]["stakes_retained_ratio_2s"] == np.inf
+    assert lab.statements(none)[0]["stakes_held_ratio_2s"] == np.inf
     assert lab.statements(none)[2]
     # a missing run: unmeasured, and the validation does not pass
     errors, _, passed = lab.statements({k: v for k, v in good.items() if "board" not in k})
-    assert np.isnan(errors["board_retained_5s_over_peak"]) and not passed
+    assert np.isnan(errors["board_held_5s_over_peak"]) and not passed
+
+
+def _frames(snow_x, times, at_rest_end=True, names=(), face=1.0):
+    return dict(snow_x=[np.asarray(x, float) for x in snow_x],
+                retention=(np.asarray(times, float), None), at_rest_end=at_rest_end,
+                particle_mass=0.5, release_kg=2.0, obstacle_names=list(names),
+                obstacles={n: dict(face_m=face, at={t: {} for t in lab.TIMES})
+                           for n in names})
+
+
+def test_held_snow_is_counted_against_the_run_without_obstacles():
+    # 4 particles; without the obstacle they all pass x = 1 by 2 s; with it two stay at
+    # x = 0.9 and one is held back up the slope (x = 0.2), which "retained" would miss
+    base = _frames([[0.1, 0.1, 0.1, 0.1], [1.5, 1.6, 1.7, 1.8]], [1.0, 2.0])
+    run = _frames([[0.1, 0.1, 0.1, 0.1], [0.2, 0.9, 0.9, 1.8]], [1.0, 2.0],
+                  names=["stakes"])
+    outcomes = {"lab-slope-only": base, "lab-stakes-0.02": run}
+    lab.add_held(outcomes)
+    b = run["obstacles"]["stakes"]
+    assert b["held"].tolist() == [0.0, 1.5]  # kg: none at 1 s (nothing has arrived), 3 x 0.5
+    assert b["at"][2.0]["held_fraction"] == pytest.approx(0.75)
+    # both ended at rest at 2 s: the later times are the final state
+    assert b["at"][5.0]["held_kg"] == pytest.approx(1.5)
+    assert b["held_peak_kg"] == 1.5 and b["held_peak_time_s"] == 2.0
+    # the obstacle-free run stopped early but not at rest: the later times are unmeasured
+    base["at_rest_end"] = False
+    lab.add_held(outcomes)
+    assert np.isnan(b["at"][5.0]["held_kg"]) and b["at"][2.0]["held_kg"] == 1.5
+    del outcomes["lab-slope-only"]
+    lab.add_held(outcomes)
+    assert np.isnan(b["held"]).all() and np.isnan(b["held_peak_kg"])
 
 
 def test_surface_file_reads_back(tmp_path):

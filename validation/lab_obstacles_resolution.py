@@ -1,5 +1,5 @@
-"""Resolution study of `snowmps validate lab-obstacles` (issue 23, item 1): the retained
-fractions, runouts, forces and the paper's three statements at several l0.
+"""Resolution study of `snowmps validate lab-obstacles` (issue 23, item 1): the held and
+retained fractions, runouts, forces and the paper's three statements at several l0.
 
     NUMBA_NUM_THREADS=2 python validation/lab_obstacles_resolution.py [--spacings 0.04 0.03 0.02]
         [--run] [--walls surface] [--out validation/output/lab-obstacles]
@@ -25,17 +25,15 @@ import numpy as np
 from snowmps.output.figures import plt as pyplot, save_figure, write_table
 from snowmps.validate import lab_obstacles as lab
 
-STATEMENTS = (("stakes_retained_ratio_2s", "stakes_ratio_holds"),
-              ("stakes_0_04_retained_fraction_5s", "stakes_0_04_few_holds"),
-              ("board_retained_5s_over_peak", "board_drains_holds"))
+STATEMENTS = (("stakes_held_ratio_2s", "stakes_ratio_holds"),
+              ("stakes_0_04_held_fraction_5s", "stakes_0_04_few_holds"),
+              ("board_held_5s_over_peak", "board_drains_holds"))
 
 
 def outcomes_at(out: Path, l0: float, run: bool, walls: str | None) -> dict:
     if run:
         lab.run(3, out, spacing=l0, progress=False, wall_model=walls)
-    folder = lambda name: lab.run_folder(out, l0, name)  # noqa: E731
-    return {name: lab.analyse(folder(name)) for name in lab.SCENARIOS
-            if lab.finished(folder(name), l0, lab.STANDARD["end_time"], walls)}
+    return lab.outcomes_of(out, l0, lab.STANDARD["end_time"], walls)
 
 
 def converges(values, outcomes) -> str:
@@ -68,12 +66,17 @@ def main(argv=None) -> int:
                              o["steps"], f"{o['wall_seconds']:.0f}", f"{o['runout_m']:.4g}",
                              lab._g(o["rest_time_s"]),
                              lab._g(b["peak_force_N"]) if b else "",
+                             *[lab._g(b["at"][t]["held_fraction"]) if b else ""
+                               for t in lab.TIMES],
                              *[lab._g(b["at"][t]["retained_fraction"]) if b else ""
-                               for t in lab.TIMES]])
+                               for t in lab.TIMES],
+                             *[lab._g(o["on_slope_fraction"][t]) for t in lab.TIMES]])
     write_table(args.out / "resolution.csv",
                 ["scenario", "obstacle", "l0_m", "snow_particles", "steps", "wall_s",
                  "runout_m", "rest_time_s", "peak_force_N",
-                 *[f"retained_fraction_{t:g}s" for t in lab.TIMES]], rows)
+                 *[f"held_fraction_{t:g}s" for t in lab.TIMES],
+                 *[f"retained_fraction_{t:g}s" for t in lab.TIMES],
+                 *[f"on_slope_fraction_{t:g}s" for t in lab.TIMES]], rows)
 
     judged = {l0: lab.statements(outcomes)[0] for l0, outcomes in by_l0.items()}
     statement_rows = []
@@ -102,11 +105,12 @@ def _figure(path: Path, by_l0: dict) -> None:
         for l0, outcomes in by_l0.items():
             o = outcomes.get(name)
             if o and o["obstacle_names"]:
-                times, retained = o["retention"]
-                ax.plot(times, retained[:, 0] / o["release_kg"], label=f"l0 = {l0:g} m")
-        ax.set_title(f"{name}: retained upstream")
+                times = o["retention"][0]
+                held = o["obstacles"][o["obstacle_names"][0]]["held"]
+                ax.plot(times, held / o["release_kg"], label=f"l0 = {l0:g} m")
+        ax.set_title(f"{name}: held upstream")
         ax.set_xlabel("time (s)")
-        ax.set_ylabel("retained / release")
+        ax.set_ylabel("held / release")
         ax.set_ylim(0, 1)
         ax.legend(fontsize=8)
     ax = axes[-1]

@@ -15,7 +15,11 @@ its files, so that a run made elsewhere, or one of the long runs made one at a t
 - per obstacle, the snow *retained* upstream of it (between the foot of the slope and the
   obstacle's upstream face) and the snow that *passed* it, at 1, 2, 3, 4 and 5 s, as mass
   and as a fraction of the release's mass (``diagnostics.retention_masses``, the count the
-  run itself makes for summary.json, here on each snapshot);
+  run itself makes for summary.json, here on each snapshot); and the snow it *holds*
+  (:func:`add_held`): all the snow upstream of its face less the same count in the run
+  without obstacles at the same time, which takes in the snow that the obstacle's deposit
+  holds back up the slope (at l0 = 4 cm a third of the release and more) and leaves out
+  the snow that has not arrived yet;
 - the peak pressure force on the obstacle (``obstacle_forces.csv``);
 - the time at which the snow comes to rest: from when its kinetic energy stays below the
   scenario's ``rest_fraction`` (0.1 %) of its peak to the end of the run.
@@ -23,12 +27,12 @@ its files, so that a run made elsewhere, or one of the long runs made one at a t
 The paper's statements, as numbers (issue 23; docs/validation.md, "The lab obstacles"):
 
 1. with 0.02 m stakes snow first deposits above them; with 0.04 m stakes almost none stays:
-   at 2 s the 0.02 m stakes retain at least ``SEVERAL`` (3) times the mass the 0.04 m stakes
-   retain, and a nonzero mass;
-2. at 5 s the 0.04 m stakes retain less than 10 % of the release, the snow having reached
+   at 2 s the 0.02 m stakes hold at least ``SEVERAL`` (3) times the mass the 0.04 m stakes
+   hold, and a nonzero mass;
+2. at 5 s the 0.04 m stakes hold less than 10 % of the release, the snow having reached
    them (its runout beyond their face);
-3. on the notched board the deposit drains from its edges: the retained mass at 5 s (or at
-   rest) is at most 90 % of its peak, which comes before the end.
+3. on the notched board the deposit drains from its edges: the mass it holds at 5 s (or at
+   rest) is at most 90 % of its peak.
 """
 
 from __future__ import annotations
@@ -73,8 +77,7 @@ def run(dim: int, out_dir: Path, spacing: float | None = None, end_time: float |
         folder = run_folder(out_dir, l0, name)
         if not finished(folder, l0, t_end, wall_model):
             _run_scenario(name, folder, l0, t_end, wall_model, progress)
-    outcomes = {name: analyse(run_folder(out_dir, l0, name)) for name in SCENARIOS
-                if finished(run_folder(out_dir, l0, name), l0, t_end, wall_model)}
+    outcomes = outcomes_of(out_dir, l0, t_end, wall_model)
     errors, criteria, passed = statements(outcomes)
     out = Path(out_dir) / f"l0-{l0:g}"
     write_table(out / "lab_obstacles.csv", TABLE_HEADER, table_rows(outcomes))
@@ -143,8 +146,12 @@ def analyse(folder: Path) -> dict:
     times = np.array([t for t, _ in frames])
     retained = np.zeros((len(frames), len(names)))
     passed = np.zeros_like(retained)
+    on_slope = np.zeros(len(frames))  # upstream of the toe: not arrived, or held up the slope
+    snow_x = []
     for i, (_, f) in enumerate(frames):
         s_snow = f["points"][f["snow"] & _avalanche(f), 0]
+        snow_x.append(s_snow)
+        on_slope[i] = (s_snow < toe).sum() * mass
         for k, (face, back) in enumerate(extents):
             m = retention_masses(s_snow, face, back, toe, mass)
             retained[i, k], passed[i, k] = m["retained_mass_kg"], m["passed_mass_kg"]
@@ -185,6 +192,7 @@ def analyse(folder: Path) -> dict:
                                retained_peak_kg=retained[peak, k],
                                retained_peak_time_s=times[peak],
                                retained_end_kg=retained[-1, k], **forces[name])
+    slope_by_time = {t: (np.nan if at(t) is None else on_slope[at(t)] / release) for t in TIMES}
     last = frames[-1][1]
     deposit = last["points"][last["snow"] & _avalanche(last)]
     return dict(folder=str(folder), scenario=sc["name"], spacing=sc["spacing_m"],
@@ -193,8 +201,59 @@ def analyse(folder: Path) -> dict:
                 release_kg=release, end_s=t_last, stopped=summary.get("stopped"),
                 rest_time_s=rest_time, runout_m=summary["results"]["runout_m"],
                 toe_m=toe, propagation=(t_ts, ts["front_m"]), retention=(times, retained),
-                obstacle_names=names, obstacles=obstacles, deposit=deposit,
+                on_slope_fraction=slope_by_time, snow_x=snow_x, at_rest_end=at_rest_end,
+                particle_mass=mass, obstacle_names=names, obstacles=obstacles, deposit=deposit,
                 bodies={t: _body(frames, times, t) for t in TIMES[:4]})
+
+
+def outcomes_of(out_dir: Path, spacing: float, end_time: float, wall_model: str | None) -> dict:
+    """The outcomes of every finished run at this l0 (:func:`analyse`), with the snow each
+    obstacle holds against the run without obstacles (:func:`add_held`)."""
+    folder = lambda name: run_folder(out_dir, spacing, name)  # noqa: E731
+    outcomes = {name: analyse(folder(name)) for name in SCENARIOS
+                if finished(folder(name), spacing, end_time, wall_model)}
+    add_held(outcomes)
+    return outcomes
+
+
+def _snow_x_at(o: dict, t: float):
+    """The avalanche snow's x in the snapshot of ``o`` at time t (within half an output
+    interval), its last one if the run had ended at rest before t; None otherwise."""
+    times = o["retention"][0]
+    if t > times[-1] + 1e-6:
+        return o["snow_x"][-1] if o["at_rest_end"] else None
+    i = int(np.argmin(np.abs(times - t)))
+    return o["snow_x"][i] if abs(times[i] - t) < 0.051 else None
+
+
+def add_held(outcomes: dict) -> None:
+    """Per obstacle, the snow it *holds*: the avalanche snow upstream of its face, anywhere up
+    the slope, less the snow upstream of the same x at the same time in ``lab-slope-only``
+    (the same release without obstacles). Snow that has not yet arrived is in both and
+    cancels; snow that an obstacle's deposit holds back on the slope, which *retained* (from
+    the foot of the slope only) leaves out, counts. These are the statements' numbers; NaN
+    without the obstacle-free run."""
+    base = outcomes.get("lab-slope-only")
+    for o in outcomes.values():
+        times = o["retention"][0]
+        for b in o["obstacles"].values():
+            held = np.full(len(times), np.nan)
+            for i, t in enumerate(times):
+                ref = _snow_x_at(base, t) if base else None
+                if ref is not None:
+                    held[i] = ((o["snow_x"][i] < b["face_m"]).sum()
+                               - (ref < b["face_m"]).sum()) * o["particle_mass"]
+            b["held"] = held
+            for t in TIMES:
+                x = _snow_x_at(o, t)
+                ref = _snow_x_at(base, t) if base else None
+                kg = (np.nan if x is None or ref is None else
+                      ((x < b["face_m"]).sum() - (ref < b["face_m"]).sum()) * o["particle_mass"])
+                b["at"][t].update(held_kg=kg, held_fraction=kg / o["release_kg"])
+            finite = np.isfinite(held)
+            peak = int(np.nanargmax(held)) if finite.any() else None
+            b["held_peak_kg"] = held[peak] if peak is not None else np.nan
+            b["held_peak_time_s"] = times[peak] if peak is not None else np.nan
 
 
 def _avalanche(frame) -> np.ndarray:
@@ -284,44 +343,43 @@ def at_rest_from(t: np.ndarray, kinetic_energy: np.ndarray, fraction: float) -> 
     return float(t[k]) if k < len(t) else None
 
 
-def _retained(outcomes, scenario, t):
+def _held(outcomes, scenario, t):
     o = outcomes.get(scenario)
     if o is None or not o["obstacle_names"]:
         return np.nan
-    return o["obstacles"][o["obstacle_names"][0]]["at"][t]["retained_kg"]
+    return o["obstacles"][o["obstacle_names"][0]]["at"][t]["held_kg"]
 
 
 def statements(outcomes: dict) -> tuple[dict, dict, bool]:
     """The paper's three statements (module docstring) as numbers, their criteria, and whether
     all hold; a statement whose runs are missing is NaN and does not hold."""
-    r02, r04 = _retained(outcomes, "lab-stakes-0.02", 2.0), _retained(outcomes,
-                                                                       "lab-stakes-0.04", 2.0)
+    r02, r04 = _held(outcomes, "lab-stakes-0.02", 2.0), _held(outcomes, "lab-stakes-0.04", 2.0)
     ratio = r02 / r04 if r04 > 0 else (np.inf if r02 > 0 else np.nan)
-    errors = dict(stakes_0_02_retained_2s_kg=r02, stakes_0_04_retained_2s_kg=r04,
-                  stakes_retained_ratio_2s=ratio)
+    errors = dict(stakes_0_02_held_2s_kg=r02, stakes_0_04_held_2s_kg=r04,
+                  stakes_held_ratio_2s=ratio)
     s04 = outcomes.get("lab-stakes-0.04")
-    f04 = (s04["obstacles"]["stakes"]["at"][5.0]["retained_fraction"] if s04 else np.nan)
+    f04 = (s04["obstacles"]["stakes"]["at"][5.0]["held_fraction"] if s04 else np.nan)
     reached = bool(s04 and s04["runout_m"] >= s04["obstacles"]["stakes"]["face_m"])
-    errors.update(stakes_0_04_retained_fraction_5s=f04, stakes_0_04_reached=reached)
+    errors.update(stakes_0_04_held_fraction_5s=f04, stakes_0_04_reached=reached)
     board = outcomes.get("lab-notched-board")
     if board:
         b = board["obstacles"]["board"]
-        end = b["at"][5.0]["retained_kg"]
-        drop = end / b["retained_peak_kg"] if b["retained_peak_kg"] > 0 else np.nan
-        errors.update(board_retained_peak_kg=b["retained_peak_kg"],
-                      board_retained_peak_time_s=b["retained_peak_time_s"],
-                      board_retained_5s_kg=end, board_retained_5s_over_peak=drop)
+        end = b["at"][5.0]["held_kg"]
+        drop = end / b["held_peak_kg"] if b["held_peak_kg"] > 0 else np.nan
+        errors.update(board_held_peak_kg=b["held_peak_kg"],
+                      board_held_peak_time_s=b["held_peak_time_s"],
+                      board_held_5s_kg=end, board_held_5s_over_peak=drop)
     else:
         drop = np.nan
-        errors.update(board_retained_5s_over_peak=np.nan)
+        errors.update(board_held_5s_over_peak=np.nan)
     for name, o in outcomes.items():
         errors[f"{name}_runout_m"] = o["runout_m"]
         errors[f"{name}_rest_time_s"] = o["rest_time_s"]
     criteria = dict(
-        stakes_retained_ratio_2s=f">= {SEVERAL:g}, with the 0.02 m stakes retaining snow",
-        stakes_0_04_retained_fraction_5s=f"< {FEW:g} of the release, the snow having reached "
-                                         "the stakes",
-        board_retained_5s_over_peak=f"<= {DRAINED:g} (drains from its peak)")
+        stakes_held_ratio_2s=f">= {SEVERAL:g}, with the 0.02 m stakes holding snow",
+        stakes_0_04_held_fraction_5s=f"< {FEW:g} of the release, the snow having reached "
+                                     "the stakes",
+        board_held_5s_over_peak=f"<= {DRAINED:g} (drains from its peak)")
     holds = dict(stakes_ratio_holds=bool(r02 > 0 and ratio >= SEVERAL),
                  stakes_0_04_few_holds=bool(reached and f04 < FEW),
                  board_drains_holds=bool(drop <= DRAINED))
@@ -334,7 +392,9 @@ TABLE_HEADER = ["scenario", "l0_m", "walls", "snow_particles", "steps", "wall_s"
                 "open_fraction_defined", "open_fraction_model", "peak_force_N", "peak_force_time_s", "peak_pressure_Pa",
                 *[f"retained_{t:g}s_kg" for t in TIMES],
                 *[f"retained_{t:g}s_fraction" for t in TIMES], "retained_peak_kg",
-                "retained_peak_time_s"]
+                "retained_peak_time_s", *[f"held_{t:g}s_fraction" for t in TIMES],
+                "held_peak_kg", "held_peak_time_s",
+                *[f"on_slope_{t:g}s_fraction" for t in TIMES]]
 
 
 def table_rows(outcomes: dict) -> list[list]:
@@ -343,8 +403,10 @@ def table_rows(outcomes: dict) -> list[list]:
         head = [name, f"{o['spacing']:g}", o["walls"], o["snow_particles"], o["steps"],
                 f"{o['wall_seconds']:.0f}", f"{o['end_s']:.4g}", o["stopped"] or "end time",
                 _g(o["rest_time_s"]), f"{o['runout_m']:.4g}", f"{o['release_kg']:.4g}"]
+        slope = [_g(o["on_slope_fraction"][t]) for t in TIMES]
         if not o["obstacle_names"]:
-            rows.append(head + ["none"] + [""] * (len(TABLE_HEADER) - len(head) - 1))
+            rows.append(head + ["none"] + [""] * (len(TABLE_HEADER) - len(head) - 1
+                                                  - len(slope)) + slope)
         for obstacle in o["obstacle_names"]:
             b = o["obstacles"][obstacle]
             rows.append(head + [obstacle, _g(b["open_fraction_defined"]),
@@ -353,7 +415,9 @@ def table_rows(outcomes: dict) -> list[list]:
                                 *[_g(b["at"][t]["retained_kg"]) for t in TIMES],
                                 *[_g(b["at"][t]["retained_fraction"]) for t in TIMES],
                                 f"{b['retained_peak_kg']:.4g}",
-                                f"{b['retained_peak_time_s']:.4g}"])
+                                f"{b['retained_peak_time_s']:.4g}",
+                                *[_g(b["at"][t]["held_fraction"]) for t in TIMES],
+                                _g(b["held_peak_kg"]), _g(b["held_peak_time_s"]), *slope])
     return rows
 
 
@@ -365,11 +429,14 @@ def _brief(o: dict) -> dict:
     """The numbers of one scenario for result.json."""
     return dict(runout_m=o["runout_m"], rest_time_s=o["rest_time_s"], end_s=o["end_s"],
                 stopped=o["stopped"], release_kg=o["release_kg"],
+                on_slope_fraction={f"{t:g}": v for t, v in o["on_slope_fraction"].items()},
                 obstacles={n: {"peak_force_N": b["peak_force_N"],
                                "open_fraction_defined": b["open_fraction_defined"],
                                "open_fraction_model": b["open_fraction_model"],
                                "retained_fraction": {f"{t:g}": b["at"][t]["retained_fraction"]
-                                                     for t in TIMES}}
+                                                     for t in TIMES},
+                               "held_fraction": {f"{t:g}": b["at"][t]["held_fraction"]
+                                                 for t in TIMES}}
                            for n, b in o["obstacles"].items()})
 
 
@@ -385,9 +452,10 @@ def _figure(path: Path, outcomes: dict) -> None:
                              layout="constrained")
     colours = dict(zip(TIMES, ("C0", "C1", "C2", "C3")))
     for (name, o), (side, plan, curve) in zip(outcomes.items(), axes):
+        size = 0.5 * (o["spacing"] / 0.01) ** 2  # marker area with the particles' cross-section
         for t, xz in o["bodies"].items():
             if xz is not None and len(xz):
-                side.scatter(xz[:, 0], xz[:, 1], s=0.5, lw=0, color=colours[t],
+                side.scatter(xz[:, 0], xz[:, 1], s=size, lw=0, color=colours[t],
                              label=f"{t:g} s")
         for b in o["obstacles"].values():
             for ax in (side, plan):
@@ -398,9 +466,10 @@ def _figure(path: Path, outcomes: dict) -> None:
         side.legend(loc="upper right", markerscale=10, fontsize=8)
         d = o["deposit"]
         if len(d):
-            sc = plan.scatter(d[:, 0], d[:, 1], s=1.0, lw=0, c=d[:, 2], cmap="viridis")
+            sc = plan.scatter(d[:, 0], d[:, 1], s=4 * size, lw=0, c=d[:, 2], cmap="viridis")
             fig.colorbar(sc, ax=plan, label="z (m)", shrink=0.8)
         plan.set_xlim(o["toe_m"] - 0.6, o["toe_m"] + 1.05)
+        plan.axvline(o["toe_m"], color="0.5", ls=":", lw=1)  # the foot of the slope
         plan.set_title(f"deposit at {o['end_s']:.2f} s (plan)")
         plan.set_xlabel("x (m)")
         plan.set_ylabel("y (m)")
@@ -411,8 +480,12 @@ def _figure(path: Path, outcomes: dict) -> None:
         if o["obstacle_names"]:
             twin = curve.twinx()
             times, retained = o["retention"]
-            twin.plot(times, retained[:, 0] / o["release_kg"], color="C3")
-            twin.set_ylabel("retained / release", color="C3")
+            b = o["obstacles"][o["obstacle_names"][0]]
+            twin.plot(times, b["held"] / o["release_kg"], color="C3", label="held")
+            twin.plot(times, retained[:, 0] / o["release_kg"], color="C3", ls="--",
+                      label="retained (from the foot)")
+            twin.set_ylabel("held, retained / release", color="C3")
+            twin.legend(loc="center right", fontsize=8)
             twin.set_ylim(0, 1)
         rest = "not at rest" if o["rest_time_s"] is None else f"at rest {o['rest_time_s']:.2f} s"
         curve.set_title(f"runout {o['runout_m']:.2f} m, {rest}")
