@@ -57,16 +57,19 @@ def test_rest_time_is_where_the_energy_stays_below_the_fraction():
     assert lab.at_rest_from(t, np.r_[ke[:-1], 1.0], 1e-3) is None
 
 
-def _outcome(name, held, runout=5.0, face=4.6):
+def _outcome(name, held, runout=5.0, face=4.6, on_slope_5s=0.0):
     at = {t: dict(held_kg=h, held_fraction=h / 2.0) for t, h in zip(lab.TIMES, held)}
     obstacle = "board" if "board" in name else "stakes"
     return dict(runout_m=runout, rest_time_s=None, obstacle_names=[obstacle],
+                on_slope_fraction={5.0: on_slope_5s},
                 obstacles={obstacle: dict(at=at, face_m=face, held_peak_kg=max(held),
                                           held_peak_time_s=2.0)})
 
 
 def test_statements_hold_and_fail_at_their_bounds():
-    good = {"lab-stakes-0.02": _outcome("s2", [0.5, 0.9, 1.0, 1.0, 1.0]),
+    good = {"lab-slope-only": dict(_outcome("s", [0] * 5, on_slope_5s=0.1), obstacle_names=[],
+                                   obstacles={}),
+            "lab-stakes-0.02": _outcome("s2", [0.5, 0.9, 1.0, 1.0, 1.0]),
             "lab-stakes-0.04": _outcome("s4", [0.1, 0.3, 0.2, 0.19, 0.19]),
             "lab-notched-board": _outcome("board", [0.5, 1.0, 0.9, 0.85, 0.9])}
     errors, _, passed = lab.statements(good)
@@ -81,6 +84,10 @@ def test_statements_hold_and_fail_at_their_bounds():
                            ("lab-notched-board", [0.5, 1.0, 0.9, 0.9, 0.91], {})]:
         bad = dict(good, **{name: _outcome(name, held, **kw)})
         assert not lab.statements(bad)[2], (name, held, kw)
+    # a slow avalanche, 11 % of it still on the slope at 5 s without obstacles: not judged
+    slow = dict(good, **{"lab-slope-only": dict(good["lab-slope-only"],
+                                                on_slope_fraction={5.0: 0.11})})
+    assert not lab.statements(slow)[0]["stakes_0_04_few_holds"]
     # the 0.04 m stakes holding nothing at 2 s: the ratio is infinite, the statement holds
     none = dict(good, **{"lab-stakes-0.04": _outcome("s4", [0, 0, 0.1, 0.1, 0.1])})
     assert lab.statements(none)[0]["stakes_held_ratio_2s"] == np.inf

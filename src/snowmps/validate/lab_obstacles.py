@@ -30,7 +30,9 @@ The paper's statements, as numbers (issue 23; docs/validation.md, "The lab obsta
    at 2 s the 0.02 m stakes hold at least ``SEVERAL`` (3) times the mass the 0.04 m stakes
    hold, and a nonzero mass;
 2. at 5 s the 0.04 m stakes hold less than 10 % of the release, the snow having reached
-   them (its runout beyond their face);
+   them (its runout beyond their face) and come down: in the run without obstacles at most
+   10 % of the release is still on the slope at 5 s (else a slow avalanche would pass it
+   by holding nothing);
 3. on the notched board the deposit drains from its edges: the mass it holds at 5 s (or at
    rest) is at most 90 % of its peak.
 """
@@ -52,6 +54,7 @@ TIMES = (1.0, 2.0, 3.0, 4.0, 5.0)
 SEVERAL = 3.0  # "several times": at least three
 FEW = 0.10  # the 0.04 m stakes at 5 s: "almost no snow remains"
 DRAINED = 0.90  # the board at the end: at most this fraction of its peak
+ARRIVED = 0.10  # statement 2 is judged once, without obstacles, at most this is on the slope
 
 
 def run_folder(out_dir: Path, spacing: float, scenario: str) -> Path:
@@ -359,8 +362,12 @@ def statements(outcomes: dict) -> tuple[dict, dict, bool]:
                   stakes_held_ratio_2s=ratio)
     s04 = outcomes.get("lab-stakes-0.04")
     f04 = (s04["obstacles"]["stakes"]["at"][5.0]["held_fraction"] if s04 else np.nan)
-    reached = bool(s04 and s04["runout_m"] >= s04["obstacles"]["stakes"]["face_m"])
-    errors.update(stakes_0_04_held_fraction_5s=f04, stakes_0_04_reached=reached)
+    base = outcomes.get("lab-slope-only")
+    still_up = base["on_slope_fraction"][5.0] if base else np.nan
+    reached = bool(s04 and s04["runout_m"] >= s04["obstacles"]["stakes"]["face_m"]
+                   and still_up <= ARRIVED)
+    errors.update(stakes_0_04_held_fraction_5s=f04, stakes_0_04_reached=reached,
+                  slope_only_on_slope_fraction_5s=still_up)
     board = outcomes.get("lab-notched-board")
     if board:
         b = board["obstacles"]["board"]
@@ -378,7 +385,8 @@ def statements(outcomes: dict) -> tuple[dict, dict, bool]:
     criteria = dict(
         stakes_held_ratio_2s=f">= {SEVERAL:g}, with the 0.02 m stakes holding snow",
         stakes_0_04_held_fraction_5s=f"< {FEW:g} of the release, the snow having reached "
-                                     "the stakes",
+                                     f"the stakes and (without obstacles) at most "
+                                     f"{ARRIVED:g} of it still on the slope at 5 s",
         board_held_5s_over_peak=f"<= {DRAINED:g} (drains from its peak)")
     holds = dict(stakes_ratio_holds=bool(r02 > 0 and ratio >= SEVERAL),
                  stakes_0_04_few_holds=bool(reached and f04 < FEW),
