@@ -47,6 +47,22 @@ def test_retention_read_from_the_snapshots_is_the_runs_own_count(tmp_path, walls
     assert o["rest_time_s"] is None
     assert o["release_kg"] == pytest.approx(summary["mass_balance"]["initial_moving"]
                                             * summary["mass_balance"]["particle_mass_kg"])
+    # a run on a shortened chute is not the shipped scenario: never reused for it
+    assert not lab.finished(tmp_path, 0.04, 0.8, None)
+
+
+def test_a_finished_run_is_reused_only_as_shipped(tmp_path):
+    sc = lab._scenario("lab-stakes-0.04", 0.04, 5.0, None).model_dump(mode="json")
+    (tmp_path / "summary.json").write_text(json.dumps(
+        {"status": "finished", "parameters": {"scenario": sc}}))
+    assert lab.finished(tmp_path, 0.04, 5.0, None)
+    assert lab.finished(tmp_path, 0.04, 5.0, "particles")
+    assert not lab.finished(tmp_path, 0.04, 5.0, "surface")
+    assert not lab.finished(tmp_path, 0.02, 5.0, None)
+    sc["snow"]["bed_friction"] = "coulomb"
+    (tmp_path / "summary.json").write_text(json.dumps(
+        {"status": "finished", "parameters": {"scenario": sc}}))
+    assert not lab.finished(tmp_path, 0.04, 5.0, None)
 
 
 def test_rest_time_is_where_the_energy_stays_below_the_fraction():

@@ -117,16 +117,17 @@ def _run_scenario(name, folder, spacing, end_time, wall_model, progress) -> None
 
 
 def finished(folder: Path, spacing: float, end_time: float, wall_model: str | None) -> bool:
-    """Whether ``folder`` holds a finished run of the scenario at this l0 and end time (and
-    wall model, where one is asked for)."""
+    """Whether ``folder`` holds a finished run of its scenario exactly as this validation runs
+    it: the shipped scenario at this l0 and end time (and wall model, where one is asked for),
+    every other setting as shipped; a run with a changed setting is not taken for it."""
     path = Path(folder) / "summary.json"
     if not path.is_file():
         return False
     s = json.loads(path.read_text())
-    sc = s["parameters"]["scenario"]
-    return (s.get("status") == "finished" and np.isclose(sc["spacing_m"], spacing)
-            and np.isclose(sc["end_time_s"], end_time)
-            and (wall_model is None or sc["numerics"]["walls"] == wall_model))
+    ran = s["parameters"]["scenario"]
+    if s.get("status") != "finished" or ran.get("name") not in SCENARIOS:
+        return False
+    return ran == _scenario(ran["name"], spacing, end_time, wall_model).model_dump(mode="json")
 
 
 def analyse(folder: Path) -> dict:
