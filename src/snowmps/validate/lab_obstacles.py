@@ -472,7 +472,7 @@ def _figure(path: Path, outcomes: dict) -> None:
         side.set_title(f"{name}: the snow at 1-4 s (side view)")
         side.set_xlabel("x (m)")
         side.set_ylabel("z (m)")
-        side.legend(loc="upper right", markerscale=10, fontsize=8)
+        side.legend(loc="upper right", markerscale=3.0 / np.sqrt(size), fontsize=8)
         d = o["deposit"]
         if len(d):
             sc = plan.scatter(d[:, 0], d[:, 1], s=4 * size, lw=0, c=d[:, 2], cmap="viridis")
