@@ -144,17 +144,22 @@ def analyse(folder: Path) -> dict:
     names = list(summary.get("obstacles") or {})
     toe = params.get("runout_start_x_m", -np.inf)
     index = snapshot_index(folder)
-    frames = [(t, read_frame(path)) for t, path in index]
-    extents = _extents(folder, sc["numerics"]["walls"], frames[0][1], len(names))
-
-    times = np.array([t for t, _ in frames])
-    retained = np.zeros((len(frames), len(names)))
+    times = np.array([t for t, _ in index])
+    first = read_frame(index[0][1])
+    extents = _extents(folder, sc["numerics"]["walls"], first, len(names))
+    # the snapshots one at a time (at 1 cm a particle-wall snapshot is 188,000 points): of
+    # each only the snow's coordinates are kept, whole only those drawn (1-4 s, the last)
+    drawn = {t: int(np.argmin(np.abs(times - t))) for t in TIMES[:4] if t <= times[-1] + 1e-6}
+    retained = np.zeros((len(times), len(names)))
     passed = np.zeros_like(retained)
-    on_slope = np.zeros(len(frames))  # upstream of the toe: not arrived, or held up the slope
-    snow_x = []
-    for i, (_, f) in enumerate(frames):
-        s_snow = f["points"][f["snow"] & _avalanche(f), 0]
+    on_slope = np.zeros(len(times))  # upstream of the toe: not arrived, or held up the slope
+    snow_x, bodies = [], dict.fromkeys(TIMES[:4])
+    for i, (_, path) in enumerate(index):
+        f = read_frame(path)
+        snow = f["points"][f["snow"] & _avalanche(f)]
+        s_snow = snow[:, 0]
         snow_x.append(s_snow)
+        bodies.update({t: snow[:, [0, 2]] for t, k in drawn.items() if k == i})
         on_slope[i] = (s_snow < toe).sum() * mass
         for k, (face, back) in enumerate(extents):
             m = retention_masses(s_snow, face, back, toe, mass)
@@ -189,7 +194,7 @@ def analyse(folder: Path) -> dict:
                        open_fraction_model=(open_fraction_defined(defined, width)
                                             if sc["numerics"]["walls"] == "surface" else
                                             open_fraction_of_particles(
-                                                frames[0][1], k, sc["spacing_m"], width,
+                                                first, k, sc["spacing_m"], width,
                                                 defined["height_m"])))
         obstacles[name] = dict(face_m=extents[k][0], back_m=extents[k][1], at=by_time,
                                **opening,
@@ -197,8 +202,6 @@ def analyse(folder: Path) -> dict:
                                retained_peak_time_s=times[peak],
                                retained_end_kg=retained[-1, k], **forces[name])
     slope_by_time = {t: (np.nan if at(t) is None else on_slope[at(t)] / release) for t in TIMES}
-    last = frames[-1][1]
-    deposit = last["points"][last["snow"] & _avalanche(last)]
     return dict(folder=str(folder), scenario=sc["name"], spacing=sc["spacing_m"],
                 walls=sc["numerics"]["walls"], snow_particles=mb["initial_moving"],
                 steps=summary["steps"], wall_seconds=summary["wall_seconds"],
@@ -206,8 +209,8 @@ def analyse(folder: Path) -> dict:
                 rest_time_s=rest_time, runout_m=summary["results"]["runout_m"],
                 toe_m=toe, propagation=(t_ts, ts["front_m"]), retention=(times, retained),
                 on_slope_fraction=slope_by_time, snow_x=snow_x, at_rest_end=at_rest_end,
-                particle_mass=mass, obstacle_names=names, obstacles=obstacles, deposit=deposit,
-                bodies={t: _body(frames, times, t) for t in TIMES[:4]})
+                particle_mass=mass, obstacle_names=names, obstacles=obstacles,
+                deposit=snow, bodies=bodies)
 
 
 def outcomes_of(out_dir: Path, spacing: float, end_time: float, wall_model: str | None) -> dict:
@@ -266,14 +269,6 @@ def _avalanche(frame) -> np.ndarray:
     from ..state import Kind
 
     return (frame["kind"] == Kind.MOVING) | frame["deposit"]
-
-
-def _body(frames, times, t):
-    """(x, z) of the avalanche's snow in the snapshot nearest t (None past the run's end)."""
-    if t > times[-1] + 1e-6:
-        return None
-    f = frames[int(np.argmin(np.abs(times - t)))][1]
-    return f["points"][f["snow"] & _avalanche(f)][:, [0, 2]]
 
 
 def _extents(folder: Path, walls: str, frame: dict, n: int) -> list[tuple[float, float]]:
