@@ -200,7 +200,7 @@ def analyse(folder: Path) -> dict:
                                **opening,
                                retained_peak_kg=retained[peak, k],
                                retained_peak_time_s=times[peak],
-                               retained_end_kg=retained[-1, k], **forces[name])
+                               **forces[name])
     slope_by_time = {t: (np.nan if at(t) is None else on_slope[at(t)] / release) for t in TIMES}
     return dict(folder=str(folder), scenario=sc["name"], spacing=sc["spacing_m"],
                 walls=sc["numerics"]["walls"], snow_particles=mb["initial_moving"],
@@ -241,21 +241,20 @@ def add_held(outcomes: dict) -> None:
     the foot of the slope only) leaves out, counts. These are the statements' numbers; NaN
     without the obstacle-free run."""
     base = outcomes.get("lab-slope-only")
+
+    def held_kg(o, x, t, face):  # x: o's snow at time t, or None
+        ref = _snow_x_at(base, t) if base else None
+        if x is None or ref is None:
+            return np.nan
+        return ((x < face).sum() - (ref < face).sum()) * o["particle_mass"]
+
     for o in outcomes.values():
         times = o["retention"][0]
         for b in o["obstacles"].values():
-            held = np.full(len(times), np.nan)
-            for i, t in enumerate(times):
-                ref = _snow_x_at(base, t) if base else None
-                if ref is not None:
-                    held[i] = ((o["snow_x"][i] < b["face_m"]).sum()
-                               - (ref < b["face_m"]).sum()) * o["particle_mass"]
+            held = np.array([held_kg(o, x, t, b["face_m"]) for x, t in zip(o["snow_x"], times)])
             b["held"] = held
             for t in TIMES:
-                x = _snow_x_at(o, t)
-                ref = _snow_x_at(base, t) if base else None
-                kg = (np.nan if x is None or ref is None else
-                      ((x < b["face_m"]).sum() - (ref < b["face_m"]).sum()) * o["particle_mass"])
+                kg = held_kg(o, _snow_x_at(o, t), t, b["face_m"])
                 b["at"][t].update(held_kg=kg, held_fraction=kg / o["release_kg"])
             finite = np.isfinite(held)
             peak = int(np.nanargmax(held)) if finite.any() else None
